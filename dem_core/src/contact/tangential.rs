@@ -1,0 +1,112 @@
+//! Tangential parts.
+
+use super::{tangential_part, ContactHistory, ContactKinematics, NormalResponse};
+use crate::material::PairParams;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// The available tangential parts.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "model", rename_all = "kebab-case")]
+pub enum TangentialModel {
+    /// No tangential force (frictionless).
+    None,
+    /// Mindlin spring with viscous damping and a Coulomb limit.
+    Mindlin(MindlinTangential),
+}
+
+impl Default for TangentialModel {
+    fn default() -> Self {
+        TangentialModel::Mindlin(MindlinTangential::default())
+    }
+}
+
+impl TangentialModel {
+    /// Tangential force on i.
+    #[inline]
+    pub fn force(
+        &self,
+        k: &ContactKinematics,
+        p: &PairParams,
+        n: &NormalResponse,
+        h: &mut ContactHistory,
+        dt: f64,
+    ) -> Vector3<f64> {
+        match self {
+            TangentialModel::None => Vector3::zeros(),
+            TangentialModel::Mindlin(m) => m.force(k, p, n, h, dt),
+        }
+    }
+}
+
+/// How the Mindlin spring accumulates (reference §2.3).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum TangentialForm {
+    /// Incremental force: ΔF = −S_t Δξ, the stored force rescaled by S_t/S_t,prev when the
+    /// contact unloads (Thornton et al. 2013, LAMMPS `mindlin_rescale`). Energy-consistent.
+    #[default]
+    Incremental,
+    /// Total shear displacement ξ with F = −S_t(δ) ξ, as LIGGGHTS' `tangential history`.
+    /// Path-dependent (may create energy), needed to match LIGGGHTS numbers.
+    Total,
+}
+
+/// Mindlin no-slip spring: S_t = 8 G* √(R* δ), damping γ_t = −2 √(5/6) β √(S_t m*), Coulomb
+/// limit μ F_n. While sliding the damping is off and the spring sits on the limit.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MindlinTangential {
+    /// Accumulation form.
+    #[serde(default)]
+    pub form: TangentialForm,
+}
+
+impl MindlinTangential {
+    /// Tangential force on i; updates the spring history.
+    #[inline]
+    pub fn force(
+        &self,
+        k: &ContactKinematics,
+        p: &PairParams,
+        n: &NormalResponse,
+        h: &mut ContactHistory,
+        dt: f64,
+    ) -> Vector3<f64> {
+        let st = 8.0 * p.shear_eff * n.contact_radius;
+        let gamma = -2.0 * (5.0f64 / 6.0).sqrt() * p.beta * (st * k.m_eff).sqrt();
+        let limit = p.friction * n.load;
+        match self.form {
+            TangentialForm::Total => {
+                let xi = tangential_part(h.tangential, k.normal) + k.vt * dt;
+                let spring = -st * xi;
+                let s2 = spring.norm_squared();
+                if s2 > limit * limit {
+                    let ft = spring * (limit / s2.sqrt());
+                    h.tangential = if st > 0.0 { -ft / st } else { Vector3::zeros() };
+                    ft
+                } else {
+                    h.tangential = xi;
+                    spring - gamma * k.vt
+                }
+            }
+            TangentialForm::Incremental => {
+                let mut fe = tangential_part(h.tangential, k.normal);
+                if h.tangential_stiffness > st && h.tangential_stiffness > 0.0 {
+                    fe *= st / h.tangential_stiffness;
+                }
+                h.tangential_stiffness = st;
+                fe -= st * k.vt * dt;
+                let s2 = fe.norm_squared();
+                if s2 > limit * limit {
+                    fe *= limit / s2.sqrt();
+                    h.tangential = fe;
+                    fe
+                } else {
+                    h.tangential = fe;
+                    fe - gamma * k.vt
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,1085 @@
+//! The simulation: state, neighbour bookkeeping and the velocity-Verlet step.
+//!
+//! # Determinism
+//! Results are bit-for-bit identical for any number of rayon threads, given the same input.
+//! Every parallel loop writes to its own slot (a pair's output buffer, a particle's force),
+//! and every sum over contacts runs sequentially in an order fixed by the particle order and
+//! the pair list, never by thread scheduling. Only order-independent reductions (maximum,
+//! integer counts) are reduced across threads. Changing the input order, the skin, or the
+//! build (compiler, CPU with other FMA behaviour) may change the last bits.
+
+use crate::contact::{ContactHistory, ContactKinematics, ContactLaw};
+use crate::domain::{Domain, NO_SHIFT};
+use crate::material::{MaterialError, MaterialTable};
+use crate::mesh::MeshContact;
+use crate::neighbor::{build_pairs, CellGrid, NeighborError};
+use crate::particles::{ParticleInit, Particles};
+use crate::timestep::{hertz_contact_time, rayleigh_time};
+use crate::wall::{Wall, WallLoad, WallShape};
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+type Vec3 = Vector3<f64>;
+
+/// How the time step is chosen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TimeStep {
+    /// A fraction of the Rayleigh time of the smallest particle (EDEM's auto step uses 0.2).
+    RayleighFraction(f64),
+    /// A fixed step, s.
+    Fixed(f64),
+}
+
+impl Default for TimeStep {
+    fn default() -> Self {
+        TimeStep::RayleighFraction(0.2)
+    }
+}
+
+/// Errors building or running a simulation.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// Bad material data.
+    #[error(transparent)]
+    Material(#[from] MaterialError),
+    /// Neighbour search failure.
+    #[error(transparent)]
+    Neighbor(#[from] NeighborError),
+    /// A particle refers to a material that does not exist.
+    #[error("particle {id} uses material index {material}, but only {count} materials are defined")]
+    UnknownMaterial {
+        /// Particle id.
+        id: u64,
+        /// Material index.
+        material: u16,
+        /// Number of materials.
+        count: usize,
+    },
+    /// A particle has a bad radius or state.
+    #[error("particle {id}: {why}")]
+    BadParticle {
+        /// Particle id.
+        id: u64,
+        /// What is wrong.
+        why: String,
+    },
+    /// Any other bad setting.
+    #[error("{0}")]
+    Config(String),
+}
+
+/// Counters of what the engine did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stats {
+    /// Full neighbour-list builds.
+    pub rebuilds: u64,
+    /// Wall-candidate rebuilds without a pair rebuild (a moving mesh).
+    pub wall_rebuilds: u64,
+    /// Contacts that ended after fewer than 10 steps.
+    pub short_contacts: u64,
+    /// Pair candidates in the current list.
+    pub pair_candidates: usize,
+    /// Pair contacts active in the last step.
+    pub pair_contacts: usize,
+    /// Wall contacts active in the last step.
+    pub wall_contacts: usize,
+}
+
+/// Energy budget of the system.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energy {
+    /// Translational kinetic energy, J.
+    pub translational: f64,
+    /// Rotational kinetic energy, J.
+    pub rotational: f64,
+    /// Gravitational potential energy relative to the origin, J.
+    pub gravitational: f64,
+    /// Elastic energy in normal springs, J.
+    pub elastic: f64,
+}
+
+impl Energy {
+    /// Sum of all terms.
+    pub fn total(&self) -> f64 {
+        self.translational + self.rotational + self.gravitational + self.elastic
+    }
+}
+
+/// Builder of a [`Simulation`].
+#[derive(Debug)]
+pub struct SimulationBuilder {
+    materials: MaterialTable,
+    law: ContactLaw,
+    domain: Domain,
+    gravity: Vec3,
+    particles: Vec<ParticleInit>,
+    walls: Vec<Wall>,
+    time_step: TimeStep,
+    skin: Option<f64>,
+    impact_velocity: Option<f64>,
+}
+
+impl SimulationBuilder {
+    /// Starts a simulation with these materials, law and box; gravity −9.81 m/s² along z.
+    pub fn new(materials: MaterialTable, law: ContactLaw, domain: Domain) -> Self {
+        Self {
+            materials,
+            law,
+            domain,
+            gravity: Vec3::new(0.0, 0.0, -9.81),
+            particles: Vec::new(),
+            walls: Vec::new(),
+            time_step: TimeStep::default(),
+            skin: None,
+            impact_velocity: None,
+        }
+    }
+
+    /// Gravity vector, m/s².
+    pub fn gravity(mut self, g: Vec3) -> Self {
+        self.gravity = g;
+        self
+    }
+
+    /// Adds particles.
+    pub fn particles(mut self, p: impl IntoIterator<Item = ParticleInit>) -> Self {
+        self.particles.extend(p);
+        self
+    }
+
+    /// Adds a wall.
+    pub fn wall(mut self, w: Wall) -> Self {
+        self.walls.push(w);
+        self
+    }
+
+    /// Time-step rule.
+    pub fn time_step(mut self, t: TimeStep) -> Self {
+        self.time_step = t;
+        self
+    }
+
+    /// Verlet skin, m (default half the smallest radius).
+    pub fn skin(mut self, s: f64) -> Self {
+        self.skin = Some(s);
+        self
+    }
+
+    /// Largest impact speed expected, m/s, for the contact-resolution check (default: from
+    /// the initial velocities, the walls' speeds and a free fall across the box).
+    pub fn impact_velocity(mut self, v: f64) -> Self {
+        self.impact_velocity = Some(v);
+        self
+    }
+
+    /// Validates everything and builds the first neighbour lists.
+    pub fn build(self) -> Result<Simulation, SimError> {
+        self.domain.validate().map_err(SimError::Config)?;
+        let nmat = self.materials.len();
+        let mut particles = Particles::default();
+        for p in &self.particles {
+            if p.material as usize >= nmat {
+                return Err(SimError::UnknownMaterial {
+                    id: p.id,
+                    material: p.material,
+                    count: nmat,
+                });
+            }
+            if !(p.radius.is_finite() && p.radius > 0.0) {
+                return Err(SimError::BadParticle {
+                    id: p.id,
+                    why: format!("radius {} must be a positive number of metres", p.radius),
+                });
+            }
+            let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+            if !(finite(&p.pos) && finite(&p.vel) && finite(&p.omega)) {
+                return Err(SimError::BadParticle {
+                    id: p.id,
+                    why: "position, velocity or spin is NaN or infinite".into(),
+                });
+            }
+            let density = self.materials.materials()[p.material as usize].density;
+            particles.push(*p, density);
+        }
+        for w in &self.walls {
+            if w.material as usize >= nmat {
+                return Err(SimError::Config(format!(
+                    "wall '{}' uses material index {} but only {nmat} materials exist",
+                    w.name, w.material
+                )));
+            }
+            for m in 0..nmat as u16 {
+                if particles.material.contains(&m) {
+                    self.materials.check_not_both_rigid(m, w.material)?;
+                }
+            }
+        }
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return Err(SimError::Config("gravity must be finite".into()));
+        }
+        let r_min = particles.min_radius();
+        let skin = self.skin.unwrap_or(if r_min.is_finite() { 0.5 * r_min } else { 1e-3 });
+        if !(skin.is_finite() && skin > 0.0) {
+            return Err(SimError::Config(format!("skin {skin} must be a positive length")));
+        }
+        let rayleigh = rayleigh_time(&particles, &self.materials);
+        let dt = match self.time_step {
+            TimeStep::Fixed(dt) => dt,
+            TimeStep::RayleighFraction(f) => {
+                if !(f > 0.0 && f <= 1.0) {
+                    return Err(SimError::Config(format!(
+                        "Rayleigh fraction {f} must lie in (0, 1] (EDEM's auto step is 0.2)"
+                    )));
+                }
+                f * rayleigh
+            }
+        };
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(SimError::Config(format!(
+                "time step {dt} s is not positive: give a fixed step or particles with finite stiffness"
+            )));
+        }
+        let mut sim = Simulation {
+            particles,
+            materials: self.materials,
+            law: self.law,
+            domain: self.domain,
+            gravity: self.gravity,
+            walls: self.walls,
+            dt,
+            rayleigh_time: rayleigh,
+            time: 0.0,
+            step: 0,
+            skin,
+            pairs: PairList::default(),
+            candidates: Vec::new(),
+            candidate_tris: Vec::new(),
+            wall_contacts: Vec::new(),
+            wall_results: Vec::new(),
+            ref_pos: Vec::new(),
+            grid: None,
+            stats: Stats::default(),
+            short_contacts: AtomicU64::new(0),
+            warnings: Vec::new(),
+        };
+        sim.check_resolution(self.impact_velocity);
+        sim.rebuild()?;
+        sim.compute_forces();
+        Ok(sim)
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct PairOut {
+    force: Vec3,
+    torque_i: Vec3,
+    torque_j: Vec3,
+}
+
+#[derive(Clone, Debug, Default)]
+struct PairList {
+    start: Vec<u32>,
+    owner: Vec<u32>,
+    j: Vec<u32>,
+    shift: Vec<u8>,
+    hist: Vec<ContactHistory>,
+    out: Vec<PairOut>,
+    rev_start: Vec<u32>,
+    rev: Vec<u32>,
+}
+
+/// Particle–wall candidate found at the last build: the triangles within reach (meshes).
+#[derive(Clone, Copy, Debug)]
+struct WallCandidate {
+    particle: u32,
+    wall: u32,
+    shift: u8,
+    tri_start: u32,
+    tri_end: u32,
+}
+
+/// A live particle–wall contact and its history.
+#[derive(Clone, Copy, Debug)]
+struct WallContact {
+    particle: u32,
+    wall: u32,
+    shift: u8,
+    normal: Vec3,
+    point: Vec3,
+    overlap: f64,
+    hist: ContactHistory,
+    force: Vec3,
+    torque: Vec3,
+}
+
+/// A running DEM simulation.
+#[derive(Debug)]
+pub struct Simulation {
+    /// Particle state (reordered by cell at neighbour builds; use `id` to follow one).
+    pub particles: Particles,
+    materials: MaterialTable,
+    law: ContactLaw,
+    domain: Domain,
+    gravity: Vec3,
+    walls: Vec<Wall>,
+    dt: f64,
+    rayleigh_time: f64,
+    time: f64,
+    step: u64,
+    skin: f64,
+    pairs: PairList,
+    candidates: Vec<WallCandidate>,
+    candidate_tris: Vec<u32>,
+    wall_contacts: Vec<WallContact>,
+    wall_results: Vec<WallContact>,
+    ref_pos: Vec<Vec3>,
+    grid: Option<CellGrid>,
+    stats: Stats,
+    short_contacts: AtomicU64,
+    warnings: Vec<String>,
+}
+
+impl Simulation {
+    /// Time step, s.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Rayleigh time of the smallest particle, s.
+    pub fn rayleigh_time(&self) -> f64 {
+        self.rayleigh_time
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Verlet skin, m.
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
+    /// The contact law.
+    pub fn law(&self) -> &ContactLaw {
+        &self.law
+    }
+
+    /// The material table.
+    pub fn materials(&self) -> &MaterialTable {
+        &self.materials
+    }
+
+    /// The box.
+    pub fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    /// The walls.
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+
+    /// Index of the wall with this name.
+    pub fn wall_index(&self, name: &str) -> Option<usize> {
+        self.walls.iter().position(|w| w.name == name)
+    }
+
+    /// Load on wall `k` during the last step.
+    pub fn wall_load(&self, k: usize) -> WallLoad {
+        self.walls[k].load
+    }
+
+    /// Engine counters.
+    pub fn stats(&self) -> Stats {
+        let mut s = self.stats;
+        s.short_contacts = self.short_contacts.load(Ordering::Relaxed);
+        s
+    }
+
+    /// Warnings raised so far (also logged through `tracing`).
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+
+    fn warn(&mut self, msg: String) {
+        tracing::warn!("{msg}");
+        self.warnings.push(msg);
+    }
+
+    /// Warns when the fastest expected impact would be resolved by fewer than 10 steps.
+    fn check_resolution(&mut self, impact: Option<f64>) {
+        let p = &self.particles;
+        if p.is_empty() {
+            return;
+        }
+        let v = impact.unwrap_or_else(|| {
+            let vmax = p.vel.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            let wall_v = self
+                .walls
+                .iter()
+                .filter_map(|w| w.kinematics.as_ref())
+                .map(|k| {
+                    (0..20)
+                        .map(|s| k.state(s as f64 * 0.01).linear_velocity.norm())
+                        .fold(0.0, f64::max)
+                })
+                .fold(0.0, f64::max);
+            let h = self.domain.lengths().norm();
+            let fall = (2.0 * self.gravity.norm() * h).sqrt();
+            vmax.max(wall_v).max(fall)
+        });
+        if v <= 0.0 {
+            return;
+        }
+        let tc = hertz_contact_time(p, &self.materials, v);
+        let steps = tc / self.dt;
+        if steps < 10.0 {
+            self.warn(format!(
+                "a contact at {v:.3} m/s lasts {tc:.3e} s = {steps:.1} steps of {:.3e} s; fewer than 10 steps per contact is inaccurate: lower the Rayleigh fraction or the fixed time step",
+                self.dt
+            ));
+        }
+    }
+
+    /// Takes `n` steps.
+    pub fn run(&mut self, n: u64) -> Result<(), SimError> {
+        for _ in 0..n {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// One velocity-Verlet step.
+    pub fn step(&mut self) -> Result<(), SimError> {
+        let dt = self.dt;
+        let half = 0.5 * dt;
+        let p = &mut self.particles;
+        let ref_pos = &self.ref_pos;
+        let max_d2 = p
+            .pos
+            .par_iter_mut()
+            .zip(p.vel.par_iter_mut())
+            .zip(p.omega.par_iter_mut())
+            .zip(p.force.par_iter())
+            .zip(p.torque.par_iter())
+            .zip(p.inv_mass.par_iter())
+            .zip(p.inv_inertia.par_iter())
+            .zip(ref_pos.par_iter())
+            .with_min_len(1024)
+            .map(|(((((((x, v), w), f), t), im), ii), x0)| {
+                *v += f * (im * half);
+                *w += t * (ii * half);
+                *x += *v * dt;
+                (*x - x0).norm_squared()
+            })
+            .reduce(|| 0.0, f64::max);
+        self.time = (self.step + 1) as f64 * dt;
+        self.step += 1;
+        for w in &mut self.walls {
+            if w.kinematics.is_some() {
+                w.update(self.time);
+            }
+        }
+        let wall_d = self
+            .walls
+            .iter()
+            .map(|w| w.displacement_since_build())
+            .fold(0.0, f64::max);
+        let limit = 0.5 * self.skin;
+        if !max_d2.is_finite() {
+            return Err(SimError::Neighbor(self.non_finite_particle()));
+        }
+        if max_d2 > limit * limit {
+            self.rebuild()?;
+        } else if wall_d > limit {
+            self.rebuild_wall_candidates();
+            self.stats.wall_rebuilds += 1;
+        }
+        self.compute_forces();
+        let p = &mut self.particles;
+        p.vel
+            .par_iter_mut()
+            .zip(p.omega.par_iter_mut())
+            .zip(p.force.par_iter())
+            .zip(p.torque.par_iter())
+            .zip(p.inv_mass.par_iter())
+            .zip(p.inv_inertia.par_iter())
+            .with_min_len(1024)
+            .for_each(|(((((v, w), f), t), im), ii)| {
+                *v += f * (im * half);
+                *w += t * (ii * half);
+            });
+        Ok(())
+    }
+
+    fn non_finite_particle(&self) -> NeighborError {
+        let p = &self.particles;
+        let k = p
+            .pos
+            .iter()
+            .position(|x| !x.iter().all(|c| c.is_finite()))
+            .unwrap_or(0);
+        NeighborError::NonFinite {
+            id: p.id[k],
+            pos: [p.pos[k].x, p.pos[k].y, p.pos[k].z],
+        }
+    }
+
+    /// Rebuilds cells, reorders particles by cell, rebuilds pair and wall candidates, and
+    /// carries every live contact's history over.
+    fn rebuild(&mut self) -> Result<(), SimError> {
+        self.stats.rebuilds += 1;
+        let n = self.particles.len();
+        for x in self.particles.pos.iter_mut() {
+            self.domain.wrap(x);
+        }
+        let cutoff = 2.0 * self.particles.max_radius() + self.skin;
+        let (mut grid, cells) = CellGrid::new(&self.particles, &self.domain, cutoff)?;
+        // Counting sort by cell, stable, so the order is a pure function of the positions.
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        order.sort_by_key(|&k| cells[k as usize]);
+        let sorted_cells: Vec<u32> = order.iter().map(|&k| cells[k as usize]).collect();
+        let mut new_index = vec![0u32; n];
+        for (new, &old) in order.iter().enumerate() {
+            new_index[old as usize] = new as u32;
+        }
+        self.particles.permute(&order);
+        grid.fill_starts(&sorted_cells);
+
+        // Old live pair histories keyed by (new i, new j), oriented i < j.
+        let mut old: Vec<(u64, ContactHistory)> = Vec::new();
+        let pl = &self.pairs;
+        for k in 0..pl.j.len() {
+            if pl.hist[k].steps == 0 {
+                continue;
+            }
+            let (a, b) = (
+                new_index[pl.owner[k] as usize],
+                new_index[pl.j[k] as usize],
+            );
+            let (key, h) = if a < b {
+                (((a as u64) << 32) | b as u64, pl.hist[k])
+            } else {
+                (((b as u64) << 32) | a as u64, pl.hist[k].swapped())
+            };
+            old.push((key, h));
+        }
+        old.sort_unstable_by_key(|e| e.0);
+
+        let cand = build_pairs(&self.particles, &grid, &sorted_cells, &self.domain, self.skin);
+        let m = cand.j.len();
+        let mut owner = Vec::with_capacity(m);
+        for i in 0..n {
+            let c = (cand.start[i + 1] - cand.start[i]) as usize;
+            owner.extend(std::iter::repeat_n(i as u32, c));
+        }
+        let hist: Vec<ContactHistory> = if old.is_empty() {
+            vec![ContactHistory::default(); m]
+        } else {
+            owner
+                .par_iter()
+                .zip(cand.j.par_iter())
+                .map(|(&i, &j)| {
+                    let key = ((i as u64) << 32) | j as u64;
+                    match old.binary_search_by_key(&key, |e| e.0) {
+                        Ok(k) => old[k].1,
+                        Err(_) => ContactHistory::default(),
+                    }
+                })
+                .collect()
+        };
+        // Reverse CSR: for each particle, the pairs in which it is the second member.
+        let mut rev_start = vec![0u32; n + 1];
+        for &j in &cand.j {
+            rev_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            rev_start[k + 1] += rev_start[k];
+        }
+        let mut fill = rev_start.clone();
+        let mut rev = vec![0u32; m];
+        for (k, &j) in cand.j.iter().enumerate() {
+            rev[fill[j as usize] as usize] = k as u32;
+            fill[j as usize] += 1;
+        }
+        self.pairs = PairList {
+            start: cand.start,
+            owner,
+            j: cand.j,
+            shift: cand.shift,
+            hist,
+            out: vec![PairOut::default(); m],
+            rev_start,
+            rev,
+        };
+        self.stats.pair_candidates = m;
+        for c in &mut self.wall_contacts {
+            c.particle = new_index[c.particle as usize];
+        }
+        self.wall_contacts
+            .sort_by_key(|c| (c.particle, c.wall, c.shift));
+        self.ref_pos.clone_from(&self.particles.pos);
+        self.grid = Some(grid);
+        self.rebuild_wall_candidates();
+        Ok(())
+    }
+
+    /// Finds, for every particle, the walls (and mesh triangles) within its radius plus skin.
+    fn rebuild_wall_candidates(&mut self) {
+        let p = &self.particles;
+        let skin = self.skin;
+        let r_max = p.max_radius();
+        let mut cands = Vec::new();
+        let mut tris = Vec::new();
+        // Per wall, a list per particle; merged below into particle-major order.
+        let mut per_wall: Vec<Vec<(u32, u8, Vec<u32>)>> = Vec::new();
+        for (wi, w) in self.walls.iter().enumerate() {
+            let found: Vec<(u32, u8, Vec<u32>)> = match &w.shape {
+                WallShape::Plane { .. } => {
+                    let (pt, nrm) = w.current_plane().expect("plane");
+                    (0..p.len() as u32)
+                        .into_par_iter()
+                        .filter_map(|i| {
+                            let d = (p.pos[i as usize] - pt).dot(&nrm);
+                            (d < p.radius[i as usize] + skin).then(|| (i, NO_SHIFT, Vec::new()))
+                        })
+                        .collect()
+                }
+                WallShape::Mesh(mesh) => {
+                    let pos = &w.positions;
+                    let reach = r_max + skin;
+                    let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+                    for v in pos {
+                        lo = lo.inf(v);
+                        hi = hi.sup(v);
+                    }
+                    lo -= Vec3::repeat(reach);
+                    hi += Vec3::repeat(reach);
+                    let bins = TriangleBins::new(mesh, pos, lo, hi, reach);
+                    let images = image_shifts(&self.domain, lo, hi);
+                    (0..p.len() as u32)
+                        .into_par_iter()
+                        .flat_map_iter(|i| {
+                            let x = p.pos[i as usize];
+                            let r = p.radius[i as usize] + skin;
+                            let mut res = Vec::new();
+                            for &(code, shift) in &images {
+                                let c = x + shift;
+                                if c.x < lo.x || c.y < lo.y || c.z < lo.z || c.x > hi.x || c.y > hi.y || c.z > hi.z {
+                                    continue;
+                                }
+                                let list: Vec<u32> = bins
+                                    .near(&c)
+                                    .iter()
+                                    .copied()
+                                    .filter(|&t| {
+                                        let [a, b, cc] = mesh.triangles()[t as usize];
+                                        let (q, _) = crate::mesh::closest_point_on_triangle(
+                                            c,
+                                            pos[a as usize],
+                                            pos[b as usize],
+                                            pos[cc as usize],
+                                        );
+                                        (q - c).norm_squared() < r * r
+                                    })
+                                    .collect();
+                                if !list.is_empty() {
+                                    res.push((i, code, list));
+                                }
+                            }
+                            res
+                        })
+                        .collect()
+                }
+            };
+            let _ = wi;
+            per_wall.push(found);
+        }
+        // Merge into (particle, wall, shift) order, the order wall contacts are kept in.
+        let mut all: Vec<(u32, u32, u8, Vec<u32>)> = per_wall
+            .into_iter()
+            .enumerate()
+            .flat_map(|(wi, v)| v.into_iter().map(move |(i, s, t)| (i, wi as u32, s, t)))
+            .collect();
+        all.sort_by_key(|e| (e.0, e.1, e.2));
+        for (i, wi, s, t) in all {
+            let start = tris.len() as u32;
+            tris.extend(t);
+            cands.push(WallCandidate {
+                particle: i,
+                wall: wi,
+                shift: s,
+                tri_start: start,
+                tri_end: tris.len() as u32,
+            });
+        }
+        for w in &mut self.walls {
+            w.positions_at_build.clone_from(&w.positions);
+        }
+        self.candidates = cands;
+        self.candidate_tris = tris;
+    }
+
+    /// Forces and torques of the current configuration.
+    fn compute_forces(&mut self) {
+        self.pair_forces();
+        self.wall_forces();
+        let p = &mut self.particles;
+        let pl = &self.pairs;
+        let g = self.gravity;
+        p.force
+            .par_iter_mut()
+            .zip(p.torque.par_iter_mut())
+            .zip(p.mass.par_iter())
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(i, ((f, t), m))| {
+                let mut fs = g * *m;
+                let mut ts = Vec3::zeros();
+                for k in pl.start[i]..pl.start[i + 1] {
+                    let o = &pl.out[k as usize];
+                    fs += o.force;
+                    ts += o.torque_i;
+                }
+                for k in pl.rev_start[i]..pl.rev_start[i + 1] {
+                    let o = &pl.out[pl.rev[k as usize] as usize];
+                    fs -= o.force;
+                    ts += o.torque_j;
+                }
+                *f = fs;
+                *t = ts;
+            });
+        for w in &mut self.walls {
+            w.load = WallLoad::default();
+        }
+        for c in &self.wall_contacts {
+            let i = c.particle as usize;
+            p.force[i] += c.force;
+            p.torque[i] += c.torque;
+            let w = &mut self.walls[c.wall as usize];
+            let r = c.point - self.domain.image_shift(c.shift) - w.state.origin;
+            w.load.force -= c.force;
+            // The wall sees the contact at its own (unshifted) location.
+            w.load.torque += r.cross(&(-c.force));
+            w.load.contacts += 1;
+        }
+        self.stats.wall_contacts = self.wall_contacts.len();
+    }
+
+    fn pair_forces(&mut self) {
+        let p = &self.particles;
+        let law = self.law;
+        let mats = &self.materials;
+        let dt = self.dt;
+        let domain = &self.domain;
+        let short = &self.short_contacts;
+        let pl = &mut self.pairs;
+        let (owner, js, shifts) = (&pl.owner, &pl.j, &pl.shift);
+        let active = pl
+            .hist
+            .par_iter_mut()
+            .zip(pl.out.par_iter_mut())
+            .enumerate()
+            .with_min_len(512)
+            .map(|(k, (h, o))| {
+                let i = owner[k] as usize;
+                let j = js[k] as usize;
+                let xj = if shifts[k] == NO_SHIFT {
+                    p.pos[j]
+                } else {
+                    p.pos[j] + domain.image_shift(shifts[k])
+                };
+                let d = p.pos[i] - xj;
+                let (ri, rj) = (p.radius[i], p.radius[j]);
+                let dist2 = d.norm_squared();
+                let rs = ri + rj;
+                if dist2 >= rs * rs {
+                    if h.steps > 0 {
+                        if h.steps < 10 {
+                            short.fetch_add(1, Ordering::Relaxed);
+                        }
+                        *h = ContactHistory::default();
+                    }
+                    *o = PairOut::default();
+                    return 0usize;
+                }
+                let dist = dist2.sqrt();
+                let n = d / dist;
+                let overlap = rs - dist;
+                let li = ri - 0.5 * overlap;
+                let lj = rj - 0.5 * overlap;
+                let (wi, wj) = (p.omega[i], p.omega[j]);
+                let vrel = p.vel[i] - p.vel[j] - (wi * li + wj * lj).cross(&n);
+                let vn = vrel.dot(&n);
+                let (mi, mj) = (p.mass[i], p.mass[j]);
+                let k_in = ContactKinematics {
+                    normal: n,
+                    overlap,
+                    r_eff: ri * rj / rs,
+                    m_eff: mi * mj / (mi + mj),
+                    vn,
+                    vt: vrel - n * vn,
+                    omega_rel: wi - wj,
+                };
+                let pp = mats.pair(p.material[i], p.material[j]);
+                let cf = law.evaluate(&k_in, pp, h, dt);
+                let arm = n.cross(&cf.tangential);
+                *o = PairOut {
+                    force: n * cf.normal + cf.tangential,
+                    torque_i: -arm * li + cf.rolling_torque,
+                    torque_j: -arm * lj - cf.rolling_torque,
+                };
+                1usize
+            })
+            .sum::<usize>();
+        self.stats.pair_contacts = active;
+    }
+
+    fn wall_forces(&mut self) {
+        let p = &self.particles;
+        let law = self.law;
+        let mats = &self.materials;
+        let dt = self.dt;
+        let domain = &self.domain;
+        let walls = &self.walls;
+        let old = &self.wall_contacts;
+        let tris = &self.candidate_tris;
+        let short = &self.short_contacts;
+        let chunks: Vec<Vec<WallContact>> = self
+            .candidates
+            .par_chunks(64)
+            .map(|chunk| {
+                let mut out = Vec::new();
+                let mut mesh_hits: Vec<MeshContact> = Vec::new();
+                for c in chunk {
+                    let i = c.particle as usize;
+                    let w = &walls[c.wall as usize];
+                    let shift = domain.image_shift(c.shift);
+                    let centre = p.pos[i] + shift;
+                    let r = p.radius[i];
+                    mesh_hits.clear();
+                    match &w.shape {
+                        WallShape::Plane { .. } => {
+                            let (pt, nrm) = w.current_plane().expect("plane");
+                            let d = (centre - pt).dot(&nrm);
+                            if d < r {
+                                mesh_hits.push(MeshContact {
+                                    point: centre - nrm * d,
+                                    normal: nrm,
+                                    distance: d,
+                                    feature: crate::mesh::Feature::Face(0),
+                                    triangle: 0,
+                                });
+                            }
+                        }
+                        WallShape::Mesh(mesh) => {
+                            let list = &tris[c.tri_start as usize..c.tri_end as usize];
+                            mesh.sphere_contacts(&w.positions, centre, r, list, &mut mesh_hits);
+                        }
+                    }
+                    // Old contacts of this (particle, wall, image), for history matching.
+                    let key = (c.particle, c.wall, c.shift);
+                    let lo = old.partition_point(|o| (o.particle, o.wall, o.shift) < key);
+                    let mut hi = lo;
+                    while hi < old.len() && (old[hi].particle, old[hi].wall, old[hi].shift) == key {
+                        hi += 1;
+                    }
+                    let mut used = [false; 8];
+                    for hit in &mesh_hits {
+                        let overlap = r - hit.distance;
+                        if overlap <= 0.0 {
+                            continue;
+                        }
+                        // Carry the history of the old contact whose normal is closest (within
+                        // 60°): a sphere rolling from a face onto an edge keeps its springs.
+                        let mut best: Option<(usize, f64)> = None;
+                        for (slot, o) in old[lo..hi].iter().enumerate() {
+                            let cos = o.normal.dot(&hit.normal);
+                            if cos > 0.5 && !used.get(slot).copied().unwrap_or(false) && best.is_none_or(|b| cos > b.1) {
+                                best = Some((slot, cos));
+                            }
+                        }
+                        let mut h = match best {
+                            Some((slot, _)) => {
+                                if slot < used.len() {
+                                    used[slot] = true;
+                                }
+                                old[lo + slot].hist
+                            }
+                            None => ContactHistory::default(),
+                        };
+                        let n = hit.normal;
+                        let lever = r - overlap;
+                        let wi = p.omega[i];
+                        let vwall = w.state.velocity_at(&(hit.point - shift));
+                        let vrel = p.vel[i] - (wi * lever).cross(&n) - vwall;
+                        let vn = vrel.dot(&n);
+                        let k_in = ContactKinematics {
+                            normal: n,
+                            overlap,
+                            r_eff: r,
+                            m_eff: p.mass[i],
+                            vn,
+                            vt: vrel - n * vn,
+                            omega_rel: wi - w.state.angular_velocity,
+                        };
+                        let pp = mats.pair(p.material[i], w.material);
+                        let cf = law.evaluate(&k_in, pp, &mut h, dt);
+                        let arm = n.cross(&cf.tangential);
+                        out.push(WallContact {
+                            particle: c.particle,
+                            wall: c.wall,
+                            shift: c.shift,
+                            normal: n,
+                            point: hit.point,
+                            overlap,
+                            hist: h,
+                            force: n * cf.normal + cf.tangential,
+                            torque: -arm * lever + cf.rolling_torque,
+                        });
+                    }
+                    let ended = (hi - lo).saturating_sub(used.iter().filter(|u| **u).count());
+                    if ended > 0 {
+                        for o in &old[lo..hi] {
+                            if o.hist.steps < 10 && !mesh_hits.iter().any(|m| m.normal.dot(&o.normal) > 0.5 && r > m.distance) {
+                                short.fetch_add(1, Ordering::Relaxed);
+                            }
+                        }
+                    }
+                }
+                out
+            })
+            .collect();
+        let mut results = std::mem::take(&mut self.wall_results);
+        results.clear();
+        for c in chunks {
+            results.extend(c);
+        }
+        self.wall_results = std::mem::replace(&mut self.wall_contacts, results);
+    }
+
+    /// Kinetic, gravitational and normal-spring elastic energy.
+    pub fn energy(&self) -> Energy {
+        let p = &self.particles;
+        let mut e = Energy::default();
+        for i in 0..p.len() {
+            e.translational += 0.5 * p.mass[i] * p.vel[i].norm_squared();
+            e.rotational += 0.5 * p.omega[i].norm_squared() / p.inv_inertia[i];
+            e.gravitational -= p.mass[i] * self.gravity.dot(&p.pos[i]);
+        }
+        let pl = &self.pairs;
+        for k in 0..pl.j.len() {
+            let (i, j) = (pl.owner[k] as usize, pl.j[k] as usize);
+            let xj = p.pos[j] + self.domain.image_shift(pl.shift[k]);
+            let overlap = p.radius[i] + p.radius[j] - (p.pos[i] - xj).norm();
+            if overlap > 0.0 {
+                let r_eff = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
+                let pp = self.materials.pair(p.material[i], p.material[j]);
+                e.elastic += self.law.normal.elastic_energy(overlap, r_eff, pp);
+            }
+        }
+        for c in &self.wall_contacts {
+            let i = c.particle as usize;
+            let pp = self.materials.pair(p.material[i], self.walls[c.wall as usize].material);
+            e.elastic += self.law.normal.elastic_energy(c.overlap, p.radius[i], pp);
+        }
+        e
+    }
+}
+
+/// Periodic images of a particle that can reach a region: (code, shift vector).
+fn image_shifts(domain: &Domain, lo: Vec3, hi: Vec3) -> Vec<(u8, Vec3)> {
+    let l = domain.lengths();
+    let mut ranges = [[0i32; 2]; 3];
+    for a in 0..3 {
+        if domain.periodic[a] {
+            // A particle inside the box reaches the region through image s when the shifted
+            // box overlaps it.
+            let s_lo = if lo[a] < domain.lo[a] { -1 } else { 0 };
+            let s_hi = if hi[a] > domain.hi[a] { 1 } else { 0 };
+            ranges[a] = [s_lo, s_hi];
+        }
+    }
+    let mut out = Vec::new();
+    for sz in ranges[2][0]..=ranges[2][1] {
+        for sy in ranges[1][0]..=ranges[1][1] {
+            for sx in ranges[0][0]..=ranges[0][1] {
+                let code = crate::domain::image_code(sx, sy, sz);
+                out.push((code, Vec3::new(sx as f64 * l.x, sy as f64 * l.y, sz as f64 * l.z)));
+            }
+        }
+    }
+    out
+}
+
+/// Triangles binned on a uniform grid by their bounding box grown by the particle reach.
+struct TriangleBins {
+    lo: Vec3,
+    size: f64,
+    dims: [usize; 3],
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl TriangleBins {
+    fn new(mesh: &crate::mesh::TriMesh, pos: &[Vec3], lo: Vec3, hi: Vec3, reach: f64) -> Self {
+        let ext = hi - lo;
+        let mut size = (2.0 * reach).max(1e-9);
+        // Keep the bin count bounded for large meshes relative to the particles.
+        while (ext.x / size).ceil() * (ext.y / size).ceil() * (ext.z / size).ceil() > 2.0e6 {
+            size *= 1.5;
+        }
+        let dims = [
+            ((ext.x / size).ceil() as usize).max(1),
+            ((ext.y / size).ceil() as usize).max(1),
+            ((ext.z / size).ceil() as usize).max(1),
+        ];
+        let nb = dims[0] * dims[1] * dims[2];
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); nb];
+        let clampi = |v: f64, d: usize| (v.floor().max(0.0) as usize).min(d - 1);
+        for t in 0..mesh.num_triangles() as u32 {
+            let (a, b) = mesh.triangle_aabb(pos, t);
+            let a = a - Vec3::repeat(reach) - lo;
+            let b = b + Vec3::repeat(reach) - lo;
+            let (x0, x1) = (clampi(a.x / size, dims[0]), clampi(b.x / size, dims[0]));
+            let (y0, y1) = (clampi(a.y / size, dims[1]), clampi(b.y / size, dims[1]));
+            let (z0, z1) = (clampi(a.z / size, dims[2]), clampi(b.z / size, dims[2]));
+            for z in z0..=z1 {
+                for y in y0..=y1 {
+                    for x in x0..=x1 {
+                        lists[(z * dims[1] + y) * dims[0] + x].push(t);
+                    }
+                }
+            }
+        }
+        let mut start = Vec::with_capacity(nb + 1);
+        let mut items = Vec::new();
+        start.push(0);
+        for l in lists {
+            items.extend(l);
+            start.push(items.len() as u32);
+        }
+        Self {
+            lo,
+            size,
+            dims,
+            start,
+            items,
+        }
+    }
+
+    fn near(&self, x: &Vec3) -> &[u32] {
+        let r = (x - self.lo) / self.size;
+        let idx = |v: f64, d: usize| (v.floor().max(0.0) as usize).min(d - 1);
+        let b = (idx(r.z, self.dims[2]) * self.dims[1] + idx(r.y, self.dims[1])) * self.dims[0]
+            + idx(r.x, self.dims[0]);
+        &self.items[self.start[b] as usize..self.start[b + 1] as usize]
+    }
+}
