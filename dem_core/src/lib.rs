@@ -8,8 +8,10 @@
 //! wall-load sensors. Parallel with rayon and bit-for-bit deterministic across thread counts
 //! (see [`simulation`]).
 
+pub mod bench_case;
 pub mod contact;
 pub mod domain;
+pub mod input;
 pub mod material;
 pub mod mesh;
 pub mod motion;

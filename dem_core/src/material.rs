@@ -76,7 +76,11 @@ impl Material {
             why,
         };
         if !(self.density.is_finite() && self.density > 0.0) {
-            return Err(bad("density", self.density, "must be a positive number of kg/m³"));
+            return Err(bad(
+                "density",
+                self.density,
+                "must be a positive number of kg/m³",
+            ));
         }
         if !self.rigid && !(self.youngs_modulus.is_finite() && self.youngs_modulus > 0.0) {
             return Err(bad(
@@ -85,11 +89,22 @@ impl Material {
                 "must be a positive number of Pa (or set rigid = true)",
             ));
         }
-        if !(self.poisson_ratio.is_finite() && self.poisson_ratio > -1.0 && self.poisson_ratio < 0.5) {
-            return Err(bad("poisson_ratio", self.poisson_ratio, "must lie in (-1, 0.5)"));
+        if !(self.poisson_ratio.is_finite()
+            && self.poisson_ratio > -1.0
+            && self.poisson_ratio < 0.5)
+        {
+            return Err(bad(
+                "poisson_ratio",
+                self.poisson_ratio,
+                "must lie in (-1, 0.5)",
+            ));
         }
         if !(self.yield_strength.is_finite() && self.yield_strength >= 0.0) {
-            return Err(bad("yield_strength", self.yield_strength, "must be >= 0 Pa"));
+            return Err(bad(
+                "yield_strength",
+                self.yield_strength,
+                "must be >= 0 Pa",
+            ));
         }
         self.defaults
             .validate()
@@ -151,7 +166,9 @@ pub enum MaterialError {
         why: &'static str,
     },
     /// A pair entry names a material that does not exist.
-    #[error("pair table names unknown material '{0}': define it under [[materials]] or fix the name")]
+    #[error(
+        "pair table names unknown material '{0}': define it under [[materials]] or fix the name"
+    )]
     UnknownMaterial(String),
     /// Two materials share a name.
     #[error("material '{0}' is defined twice: material names must be unique")]
@@ -346,7 +363,8 @@ mod tests {
             materials: ["a".into(), "nope".into()],
             coefficients: PairCoefficients::default(),
         };
-        let err = MaterialTable::new(vec![Material::new("a", 1.0, 1.0, 0.3)], &[entry]).unwrap_err();
+        let err =
+            MaterialTable::new(vec![Material::new("a", 1.0, 1.0, 0.3)], &[entry]).unwrap_err();
         assert_eq!(err, MaterialError::UnknownMaterial("nope".into()));
     }
 }

@@ -125,7 +125,12 @@ impl TimeFunction {
                 amplitude,
                 frequency,
                 phase,
-            } => amplitude.is_finite() && frequency.is_finite() && frequency >= 0.0 && phase.is_finite(),
+            } => {
+                amplitude.is_finite()
+                    && frequency.is_finite()
+                    && frequency >= 0.0
+                    && phase.is_finite()
+            }
         };
         if ok {
             Ok(())

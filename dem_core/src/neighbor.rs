@@ -48,7 +48,11 @@ pub enum NeighborError {
 
 impl CellGrid {
     /// Sizes a grid for these particles; returns it with each particle's cell index.
-    pub fn new(p: &Particles, domain: &Domain, min_cell: f64) -> Result<(Self, Vec<u32>), NeighborError> {
+    pub fn new(
+        p: &Particles,
+        domain: &Domain,
+        min_cell: f64,
+    ) -> Result<(Self, Vec<u32>), NeighborError> {
         let n = p.len();
         let mut lo = Vec3::from(domain.lo);
         let mut hi = Vec3::from(domain.hi);

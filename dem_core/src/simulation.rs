@@ -47,7 +47,9 @@ pub enum SimError {
     #[error(transparent)]
     Neighbor(#[from] NeighborError),
     /// A particle refers to a material that does not exist.
-    #[error("particle {id} uses material index {material}, but only {count} materials are defined")]
+    #[error(
+        "particle {id} uses material index {material}, but only {count} materials are defined"
+    )]
     UnknownMaterial {
         /// Particle id.
         id: u64,
@@ -219,9 +221,13 @@ impl SimulationBuilder {
             return Err(SimError::Config("gravity must be finite".into()));
         }
         let r_min = particles.min_radius();
-        let skin = self.skin.unwrap_or(if r_min.is_finite() { 0.5 * r_min } else { 1e-3 });
+        let skin = self
+            .skin
+            .unwrap_or(if r_min.is_finite() { 0.5 * r_min } else { 1e-3 });
         if !(skin.is_finite() && skin > 0.0) {
-            return Err(SimError::Config(format!("skin {skin} must be a positive length")));
+            return Err(SimError::Config(format!(
+                "skin {skin} must be a positive length"
+            )));
         }
         let rayleigh = rayleigh_time(&particles, &self.materials);
         let dt = match self.time_step {
@@ -560,10 +566,7 @@ impl Simulation {
             if pl.hist[k].steps == 0 {
                 continue;
             }
-            let (a, b) = (
-                new_index[pl.owner[k] as usize],
-                new_index[pl.j[k] as usize],
-            );
+            let (a, b) = (new_index[pl.owner[k] as usize], new_index[pl.j[k] as usize]);
             let (key, h) = if a < b {
                 (((a as u64) << 32) | b as u64, pl.hist[k])
             } else {
@@ -573,7 +576,13 @@ impl Simulation {
         }
         old.sort_unstable_by_key(|e| e.0);
 
-        let cand = build_pairs(&self.particles, &grid, &sorted_cells, &self.domain, self.skin);
+        let cand = build_pairs(
+            &self.particles,
+            &grid,
+            &sorted_cells,
+            &self.domain,
+            self.skin,
+        );
         let m = cand.j.len();
         let mut owner = Vec::with_capacity(m);
         for i in 0..n {
@@ -655,7 +664,8 @@ impl Simulation {
                 WallShape::Mesh(mesh) => {
                     let pos = &w.positions;
                     let reach = r_max + skin;
-                    let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+                    let (mut lo, mut hi) =
+                        (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
                     for v in pos {
                         lo = lo.inf(v);
                         hi = hi.sup(v);
@@ -672,7 +682,13 @@ impl Simulation {
                             let mut res = Vec::new();
                             for &(code, shift) in &images {
                                 let c = x + shift;
-                                if c.x < lo.x || c.y < lo.y || c.z < lo.z || c.x > hi.x || c.y > hi.y || c.z > hi.z {
+                                if c.x < lo.x
+                                    || c.y < lo.y
+                                    || c.z < lo.z
+                                    || c.x > hi.x
+                                    || c.y > hi.y
+                                    || c.z > hi.z
+                                {
                                     continue;
                                 }
                                 let list: Vec<u32> = bins
@@ -902,7 +918,10 @@ impl Simulation {
                         let mut best: Option<(usize, f64)> = None;
                         for (slot, o) in old[lo..hi].iter().enumerate() {
                             let cos = o.normal.dot(&hit.normal);
-                            if cos > 0.5 && !used.get(slot).copied().unwrap_or(false) && best.is_none_or(|b| cos > b.1) {
+                            if cos > 0.5
+                                && !used.get(slot).copied().unwrap_or(false)
+                                && best.is_none_or(|b| cos > b.1)
+                            {
                                 best = Some((slot, cos));
                             }
                         }
@@ -948,7 +967,11 @@ impl Simulation {
                     let ended = (hi - lo).saturating_sub(used.iter().filter(|u| **u).count());
                     if ended > 0 {
                         for o in &old[lo..hi] {
-                            if o.hist.steps < 10 && !mesh_hits.iter().any(|m| m.normal.dot(&o.normal) > 0.5 && r > m.distance) {
+                            if o.hist.steps < 10
+                                && !mesh_hits
+                                    .iter()
+                                    .any(|m| m.normal.dot(&o.normal) > 0.5 && r > m.distance)
+                            {
                                 short.fetch_add(1, Ordering::Relaxed);
                             }
                         }
@@ -987,7 +1010,9 @@ impl Simulation {
         }
         for c in &self.wall_contacts {
             let i = c.particle as usize;
-            let pp = self.materials.pair(p.material[i], self.walls[c.wall as usize].material);
+            let pp = self
+                .materials
+                .pair(p.material[i], self.walls[c.wall as usize].material);
             e.elastic += self.law.normal.elastic_energy(c.overlap, p.radius[i], pp);
         }
         e
@@ -1012,7 +1037,10 @@ fn image_shifts(domain: &Domain, lo: Vec3, hi: Vec3) -> Vec<(u8, Vec3)> {
         for sy in ranges[1][0]..=ranges[1][1] {
             for sx in ranges[0][0]..=ranges[0][1] {
                 let code = crate::domain::image_code(sx, sy, sz);
-                out.push((code, Vec3::new(sx as f64 * l.x, sy as f64 * l.y, sz as f64 * l.z)));
+                out.push((
+                    code,
+                    Vec3::new(sx as f64 * l.x, sy as f64 * l.y, sz as f64 * l.z),
+                ));
             }
         }
     }

@@ -134,7 +134,9 @@ impl Wall {
                 if (n_now - normal).norm() > 1e-12 {
                     return f64::INFINITY;
                 }
-                (self.positions[0] - self.positions_at_build[0]).dot(normal).abs()
+                (self.positions[0] - self.positions_at_build[0])
+                    .dot(normal)
+                    .abs()
             }
             WallShape::Mesh(_) => self
                 .positions

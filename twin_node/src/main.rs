@@ -1,1 +1,38 @@
-fn main() {}
+//! `twin`: the harvester-twin command line.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+mod bench;
+mod scene_run;
+
+/// The harvester-twin digital twin of a vibrating root-tuber digging shovel.
+#[derive(Parser, Debug)]
+#[command(name = "twin", version, about)]
+struct Cli {
+    /// Log filter (tracing `EnvFilter` syntax), e.g. `info` or `dem_core=debug`.
+    #[arg(long, global = true, default_value = "info", env = "TWIN_LOG")]
+    log: String,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a DEM scene file offline (or the built-in demo scene), writing its outputs.
+    Sim(scene_run::SimArgs),
+    /// Benchmarks of `bench-case.md`: particle-steps per second, memory, case-B blade force.
+    Bench(bench::BenchArgs),
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_new(&cli.log)?)
+        .with_writer(std::io::stderr)
+        .init();
+    match cli.command {
+        Command::Sim(a) => scene_run::run(a),
+        Command::Bench(a) => bench::run(a),
+    }
+}

@@ -40,7 +40,9 @@ impl RollingModel {
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "none" => Some(RollingModel::None),
-            "cdt" | "constant-torque" => Some(RollingModel::ConstantTorque(ConstantTorqueRolling {})),
+            "cdt" | "constant-torque" => {
+                Some(RollingModel::ConstantTorque(ConstantTorqueRolling {}))
+            }
             "epsd2" | "elastic-plastic" => {
                 Some(RollingModel::ElasticPlastic(ElasticPlasticRolling {}))
             }

@@ -1,0 +1,338 @@
+//! `twin bench`: the throughput, memory and physics figures of `bench-case.md`.
+//!
+//! Each (case, rolling model, thread count) runs in a child process of this same binary, so
+//! peak memory is measured per configuration and a thread pool of exactly that size is used.
+//! Results are bit-identical for any thread count (see `dem_core::simulation`), so case B's
+//! force statistics are computed once, in the run with the most threads, and reported on every
+//! case-B line.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use dem_core::bench_case;
+use dem_core::contact::RollingModel;
+use dem_core::input::parse_xyzr;
+use dem_core::mesh::TriMesh;
+use serde::{Deserialize, Serialize};
+use std::io::Cursor;
+use std::time::Instant;
+
+/// The settled bed of the benchmark (shipped in the binary so `twin bench` runs anywhere).
+const BED: &str = include_str!("../../data/bench/bed_settled.xyzr");
+/// The blade mesh of case B.
+const BLADE: &[u8] = include_bytes!("../../data/bench/blade.stl");
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq, Serialize, Deserialize)]
+enum Case {
+    A,
+    B,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+enum Format {
+    Text,
+    Json,
+}
+
+/// Options of `twin bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Cases to run (default: both).
+    #[arg(long, value_delimiter = ',', default_values = ["a", "b"])]
+    case: Vec<Case>,
+    /// Rolling models to run: epsd2, cdt (default: both).
+    #[arg(long, value_delimiter = ',', default_values = ["epsd2", "cdt"])]
+    rolling: Vec<String>,
+    /// Thread counts to run.
+    #[arg(long, value_delimiter = ',', default_values = ["1", "2"])]
+    threads: Vec<usize>,
+    /// Timed steps per run.
+    #[arg(long, default_value_t = 5000)]
+    steps: u64,
+    /// Steps of the case-B physics run (0.4 s at 3.2e-5 s); means over t = 0.2–0.4 s.
+    #[arg(long, default_value_t = 12_500)]
+    physics_steps: u64,
+    /// Also measure cost per particle-step from 20,000 to 160,000 particles (replicated bed).
+    #[arg(long)]
+    scaling: bool,
+    /// Output format: one line per run (text) or one JSON object per line (json).
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+    /// Internal: run one configuration in this process and print its JSON.
+    #[arg(long, hide = true)]
+    worker: bool,
+    /// Internal: bed replication (nx,ny) for the scaling runs.
+    #[arg(long, hide = true, value_delimiter = ',', default_values = ["1", "1"])]
+    replicate: Vec<usize>,
+}
+
+/// One result line.
+#[derive(Debug, Serialize, Deserialize, Clone)]
+struct Record {
+    case: Case,
+    rolling: String,
+    threads: usize,
+    particles: usize,
+    steps: u64,
+    wall_s: f64,
+    particle_steps_per_s: f64,
+    ns_per_particle_step: f64,
+    peak_rss_bytes_per_particle: f64,
+    rebuilds: u64,
+    pairs_per_particle: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mean_fx_n: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mean_fz_n: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fx_per_0_1s_window_n: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fx_by_phase_n: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    replicate: Option<[usize; 2]>,
+}
+
+fn rolling_model(name: &str) -> Result<RollingModel> {
+    match RollingModel::from_name(name) {
+        Some(m @ (RollingModel::ConstantTorque(_) | RollingModel::ElasticPlastic(_))) => Ok(m),
+        _ => bail!("unknown rolling model '{name}': use epsd2 or cdt"),
+    }
+}
+
+fn peak_rss_bytes() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<f64>().ok())
+        })
+        .map(|kb| kb * 1024.0)
+        .unwrap_or(f64::NAN)
+}
+
+/// Runs one configuration in this process.
+fn worker(a: &BenchArgs) -> Result<Record> {
+    let case = *a.case.first().context("--case needed")?;
+    let rolling_name = a.rolling.first().context("--rolling needed")?.clone();
+    let rolling = rolling_model(&rolling_name)?;
+    let threads = *a.threads.first().context("--threads needed")?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let bed = parse_xyzr(BED, 0)?;
+    let (nx, ny) = (
+        a.replicate[0].max(1),
+        a.replicate.get(1).copied().unwrap_or(1).max(1),
+    );
+    pool.install(|| -> Result<Record> {
+        let mut sim = match case {
+            Case::A => {
+                let (p, d) = bench_case::replicate(&bed, nx, ny);
+                bench_case::case_a(p, d, rolling)?
+            }
+            Case::B => {
+                let blade = TriMesh::read_stl(&mut Cursor::new(BLADE))?;
+                bench_case::case_b(bed, blade, rolling)?
+            }
+        };
+        let n = sim.particles.len();
+        let physics = case == Case::B && a.physics_steps > a.steps;
+        let blade = sim.wall_index("blade");
+        let mut fx = Vec::new();
+        let mut fz = Vec::new();
+        let t0 = Instant::now();
+        let mut wall_s = 0.0;
+        let total = if physics { a.physics_steps } else { a.steps };
+        for s in 0..total {
+            sim.step()?;
+            if s + 1 == a.steps {
+                wall_s = t0.elapsed().as_secs_f64();
+            }
+            if let Some(b) = blade {
+                let f = sim.wall_load(b).force;
+                fx.push(f.x);
+                fz.push(f.z);
+            }
+        }
+        let st = sim.stats();
+        let mut r = Record {
+            case,
+            rolling: rolling_name.clone(),
+            threads,
+            particles: n,
+            steps: a.steps,
+            wall_s,
+            particle_steps_per_s: n as f64 * a.steps as f64 / wall_s,
+            ns_per_particle_step: wall_s * 1e9 / (n as f64 * a.steps as f64),
+            peak_rss_bytes_per_particle: peak_rss_bytes() / n as f64,
+            rebuilds: st.rebuilds,
+            pairs_per_particle: st.pair_candidates as f64 / n as f64,
+            mean_fx_n: None,
+            mean_fz_n: None,
+            fx_per_0_1s_window_n: None,
+            fx_by_phase_n: None,
+            replicate: (nx * ny > 1).then_some([nx, ny]),
+        };
+        if physics {
+            let dt = sim.dt();
+            let mean_in = |v: &[f64], t0: f64, t1: f64| {
+                let sel: Vec<f64> = v
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| {
+                        let t = (*k + 1) as f64 * dt;
+                        t > t0 && t <= t1 + 1e-12
+                    })
+                    .map(|(_, x)| *x)
+                    .collect();
+                sel.iter().sum::<f64>() / sel.len().max(1) as f64
+            };
+            r.mean_fx_n = Some(mean_in(&fx, 0.2, 0.4));
+            r.mean_fz_n = Some(mean_in(&fz, 0.2, 0.4));
+            r.fx_per_0_1s_window_n = Some(
+                (0..4)
+                    .map(|w| mean_in(&fx, w as f64 * 0.1, (w + 1) as f64 * 0.1))
+                    .collect(),
+            );
+            // Phase 0 = fastest forward: velocity 0.5 + 0.1π cos(2π·10 t) peaks at t = 0.
+            let mut bins = [(0.0, 0usize); 10];
+            for (k, x) in fx.iter().enumerate() {
+                let t = (k + 1) as f64 * dt;
+                if t > 0.2 {
+                    let ph = (t * 10.0).fract();
+                    let b = ((ph * 10.0) as usize).min(9);
+                    bins[b].0 += x;
+                    bins[b].1 += 1;
+                }
+            }
+            r.fx_by_phase_n = Some(bins.iter().map(|(s, c)| s / (*c).max(1) as f64).collect());
+        }
+        Ok(r)
+    })
+}
+
+fn print(r: &Record, f: Format) -> Result<()> {
+    match f {
+        Format::Json => println!("{}", serde_json::to_string(r)?),
+        Format::Text => {
+            let mut line = format!(
+                "case {:?} {:5} threads {} particles {:6} steps {:5}: {:.3e} particle-steps/s ({:.0} ns each), peak RSS {:.0} B/particle, {} rebuilds, {:.2} pairs/particle",
+                r.case, r.rolling, r.threads, r.particles, r.steps, r.particle_steps_per_s,
+                r.ns_per_particle_step, r.peak_rss_bytes_per_particle, r.rebuilds, r.pairs_per_particle
+            );
+            if let (Some(fx), Some(fz)) = (r.mean_fx_n, r.mean_fz_n) {
+                line += &format!("; blade mean Fx {fx:.2} N, Fz {fz:.2} N over t = 0.2-0.4 s");
+            }
+            if let Some(w) = &r.fx_per_0_1s_window_n {
+                line += &format!("; Fx per 0.1 s {w:.1?}");
+            }
+            if let Some(p) = &r.fx_by_phase_n {
+                line += &format!("; Fx by phase {p:.0?}");
+            }
+            println!("{line}");
+        }
+    }
+    Ok(())
+}
+
+fn child(
+    exe: &std::path::Path,
+    case: Case,
+    rolling: &str,
+    threads: usize,
+    steps: u64,
+    physics: u64,
+    rep: [usize; 2],
+) -> Result<Record> {
+    let out = std::process::Command::new(exe)
+        .args(["bench", "--worker"])
+        .args([
+            "--case",
+            match case {
+                Case::A => "a",
+                Case::B => "b",
+            },
+        ])
+        .args(["--rolling", rolling])
+        .args(["--threads", &threads.to_string()])
+        .args(["--steps", &steps.to_string()])
+        .args(["--physics-steps", &physics.to_string()])
+        .args(["--replicate", &format!("{},{}", rep[0], rep[1])])
+        .output()
+        .context("starting the benchmark worker")?;
+    if !out.status.success() {
+        bail!(
+            "benchmark worker ({case:?}, {rolling}, {threads} threads) failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(serde_json::from_slice(&out.stdout).context("reading the worker's result")?)
+}
+
+/// Entry point of `twin bench`.
+pub fn run(a: BenchArgs) -> Result<()> {
+    if a.steps == 0 {
+        bail!("--steps must be at least 1");
+    }
+    if a.threads.contains(&0) {
+        bail!("--threads values must be at least 1");
+    }
+    for r in &a.rolling {
+        rolling_model(r)?;
+    }
+    if a.worker {
+        let r = worker(&a)?;
+        println!("{}", serde_json::to_string(&r)?);
+        return Ok(());
+    }
+    let exe = std::env::current_exe()?;
+    let max_threads = *a.threads.iter().max().unwrap_or(&1);
+    for &case in &a.case {
+        for rolling in &a.rolling {
+            // Case-B physics once, with the most threads; results are thread-count independent.
+            let mut physics: Option<Record> = None;
+            let mut records = Vec::new();
+            for &t in a.threads.iter().rev() {
+                let ph = if case == Case::B && t == max_threads {
+                    a.physics_steps
+                } else {
+                    0
+                };
+                let r = child(&exe, case, rolling, t, a.steps, ph, [1, 1])?;
+                if ph > 0 {
+                    physics = Some(r.clone());
+                }
+                records.push(r);
+            }
+            records.reverse();
+            for mut r in records {
+                if let Some(p) = &physics {
+                    r.mean_fx_n = p.mean_fx_n;
+                    r.mean_fz_n = p.mean_fz_n;
+                    r.fx_per_0_1s_window_n.clone_from(&p.fx_per_0_1s_window_n);
+                    r.fx_by_phase_n.clone_from(&p.fx_by_phase_n);
+                }
+                print(&r, a.format)?;
+            }
+        }
+    }
+    if a.scaling {
+        let rolling = a.rolling.first().cloned().unwrap_or_else(|| "epsd2".into());
+        let steps = (a.steps / 5).max(200);
+        let mut base = None;
+        for rep in [[1, 1], [2, 1], [2, 2], [4, 2]] {
+            let r = child(&exe, Case::A, &rolling, max_threads, steps, 0, rep)?;
+            let b = *base.get_or_insert(r.ns_per_particle_step);
+            print(&r, a.format)?;
+            if a.format == Format::Text {
+                println!(
+                    "  scaling: {} particles cost {:.3}x per particle-step of the 20,000-particle bed",
+                    r.particles,
+                    r.ns_per_particle_step / b
+                );
+            }
+        }
+    }
+    Ok(())
+}
