@@ -54,14 +54,28 @@ def parse_log(path):
     return d
 
 
-def read_maxrss(outdir, tag):
-    p = os.path.join(outdir, "maxrss_kb." + tag)
+def read_proc(outdir, tag):
+    """Peak RSS (bytes, largest single process) and the share of the machine's CPU time
+    used by *other* processes during the run, from run.sh's time.<tag> / stat.<tag>."""
+    res = {"maxrss_bytes": None, "foreign_cpu": None}
     try:
-        with open(p) as f:
-            vals = [l.strip() for l in f if l.strip().isdigit()]
-        return int(vals[-1]) * 1024 if vals else None
-    except OSError:
-        return None
+        with open(os.path.join(outdir, "time." + tag)) as f:
+            t = f.read().split("\n")
+        vals = [l.split() for l in t if re.match(r"^\d+ [0-9.]+ [0-9.]+ [0-9.]+$", l.strip())]
+        if vals:
+            rss_kb, wall, usr, sys_ = int(vals[-1][0]), *map(float, vals[-1][1:])
+            res["maxrss_bytes"] = rss_kb * 1024
+            with open(os.path.join(outdir, "stat." + tag)) as f:
+                lines = f.read().split("\n")
+            ncpu = int(lines[0])
+            a, b = ([int(x) for x in l.split()[1:]] for l in lines[1:3])
+            busy = lambda v: v[0] + v[1] + v[2] + v[5] + v[6] + v[7]
+            hz = os.sysconf("SC_CLK_TCK")
+            other = (busy(b) - busy(a)) / hz - (usr + sys_)
+            res["foreign_cpu"] = max(0.0, other / (ncpu * wall)) if wall > 0 else None
+    except (OSError, ValueError, IndexError):
+        pass
+    return res
 
 
 def collect_timing(outdir):
@@ -73,14 +87,16 @@ def collect_timing(outdir):
             continue
         case, rolling, np_, _rep = m.group(1), m.group(2), int(m.group(3)), m.group(4)
         d = parse_log(p)
-        d["maxrss_bytes"] = read_maxrss(outdir, os.path.basename(p)[4:])
+        d.update(read_proc(outdir, os.path.basename(p)[4:]))
         runs.setdefault((case, rolling, np_), []).append(d)
     out = {}
     for k, ds in runs.items():
         pss = [d["pss"] for d in ds]
         med = statistics.median(pss)
         rep = min(ds, key=lambda d: abs(d["pss"] - med))
-        out[k] = dict(rep, pss=med, pss_all=pss)
+        fc = [d["foreign_cpu"] for d in ds if d.get("foreign_cpu") is not None]
+        out[k] = dict(rep, pss=med, pss_all=pss, pss_best=max(pss),
+                      foreign_cpu_max=max(fc) if fc else None)
     return out
 
 
@@ -171,8 +187,15 @@ def main():
             k[0], k[1], k[2], d["atoms"], d["steps"], d["loop_s"], d["pss"],
             d.get("rebuilds", "?"), d.get("neighs_per_atom", float("nan")),
             "/".join("%.1f" % s.get(x, float("nan")) for x in ("Pair", "Neigh", "Comm", "Other"))))
-        if len(d["pss_all"]) > 1:
-            print("%26s repeats: %s" % ("", " ".join("%.3e" % p for p in d["pss_all"])))
+        if len(d["pss_all"]) > 1 or d.get("foreign_cpu_max"):
+            print("%16s repeats: %s   best %.3e   max CPU share used by others %s" % (
+                "", " ".join("%.3e" % p for p in d["pss_all"]), d["pss_best"],
+                fmt(d.get("foreign_cpu_max") and 100 * d["foreign_cpu_max"], "%.0f%%")))
+    busy = [k for k, d in timing.items() if (d.get("foreign_cpu_max") or 0) > 0.10]
+    if busy:
+        print("WARNING: other processes used > 10%% of the CPUs during %d of the %d timing "
+              "groups: those LIGGGHTS figures are low (rerun on an idle machine)."
+              % (len(busy), len(timing)))
     for k in sorted(timing):
         if k[0] == "B" and "atoms_after_delete" in timing[k]:
             print("case B particles after deleting those within 6 mm of the blade: %d (deleted %d)"
@@ -201,7 +224,10 @@ def main():
     summary = {
         "timing": [dict(case=k[0], rolling=k[1], ranks=k[2], particles=v["atoms"],
                         steps=v["steps"], loop_s=v["loop_s"], particle_steps_per_s=v["pss"],
-                        particle_steps_per_s_all=v["pss_all"], rebuilds=v.get("rebuilds"),
+                        particle_steps_per_s_all=v["pss_all"],
+                        particle_steps_per_s_best=v["pss_best"],
+                        foreign_cpu_share_max=v.get("foreign_cpu_max"),
+                        rebuilds=v.get("rebuilds"),
                         neighs_per_atom=v.get("neighs_per_atom"), split_pct=v["split"],
                         maxrss_bytes_per_rank=v.get("maxrss_bytes"),
                         mem_mb_per_proc=v.get("mem_mb_per_proc"))

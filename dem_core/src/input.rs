@@ -100,6 +100,6 @@ mod tests {
             parse_xyzr("1 0 0 0 1\n1 0 0 0 1\n", 0),
             Err(InputError::DuplicateId { .. })
         ));
-        assert_eq!(parse_xyzr("# nothing\n", 0), Err(InputError::Empty));
+        assert_eq!(parse_xyzr("# nothing\n", 0).unwrap_err(), InputError::Empty);
     }
 }

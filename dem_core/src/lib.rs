@@ -11,12 +11,15 @@
 pub mod bench_case;
 pub mod contact;
 pub mod domain;
+pub mod export;
 pub mod input;
 pub mod material;
 pub mod mesh;
 pub mod motion;
 pub mod neighbor;
+pub mod packing;
 pub mod particles;
+pub mod scene;
 pub mod simulation;
 pub mod timestep;
 pub mod wall;
