@@ -3,8 +3,9 @@
 # See README.md.  Usage:
 #   bench/liggghts/run.sh [--liggghts-only] [--dem-json FILE] [--reuse-liggghts] [--repeats N]
 # Env: OUT (output dir, default bench/liggghts/out), REPEATS (default 1; the median is used),
-#      RANKS (default "1 2"), STEPS (default 5000), LONG_STEPS (default 12500),
-#      CASES (default "A B"), ROLLINGS (default "epsd2 cdt"), LONG_CDT=1 (also run B/cdt long).
+#      RANKS (default "1 2"), STEPS (default 5000), LONG_STEPS (default 12500; 0 skips it),
+#      CASES (default "A B"), ROLLINGS (default "epsd2 cdt"), LONG_CDT=1 (also run B/cdt long),
+#      WAIT_IDLE (s, default 0: before each run wait up to this long for an idle machine).
 set -euo pipefail
 
 HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -26,7 +27,7 @@ while [ $# -gt 0 ]; do
     --dem-json) DEM_JSON=$(realpath "$2"); shift ;;
     --reuse-liggghts) REUSE=1 ;;          # only re-parse logs already in $OUT
     --repeats) REPEATS=$2; shift ;;
-    -h|--help) sed -n 2,8p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,9p "$0"; exit 0 ;;
     *) echo "unknown argument: $1" >&2; exit 2 ;;
   esac
   shift
@@ -47,24 +48,42 @@ if [ "$REUSE" = 0 ]; then
   MPIRUN=(mpirun --allow-run-as-root --oversubscribe
           --mca pml ob1 --mca btl self,vader
           --mca oob_tcp_if_include lo --mca oob_tcp_disable_ipv6_family 1)
+  # GNU time: peak RSS (largest single process, KiB), wall, user, sys of the whole mpirun tree
   TIMECMD=()
-  [ -x /usr/bin/time ] && TIMECMD=(/usr/bin/time -f %M -o)
+  [ -x /usr/bin/time ] && TIMECMD=(/usr/bin/time -f "%M %e %U %S" -o)
+
+  # Optional: before each run wait (up to WAIT_IDLE s) until others use < 10 % of the CPUs.
+  wait_idle() {
+    local waited=0 a b
+    while [ "$waited" -lt "${WAIT_IDLE:-0}" ]; do
+      a=($(head -1 /proc/stat)); sleep 2; b=($(head -1 /proc/stat)); waited=$((waited + 2))
+      local busy=$(( (b[1]+b[2]+b[3]+b[6]+b[7]+b[8]) - (a[1]+a[2]+a[3]+a[6]+a[7]+a[8]) ))
+      local tot=$(( busy + (b[4]+b[5]) - (a[4]+a[5]) ))
+      [ $((busy * 10)) -lt "$tot" ] && return 0
+    done
+    return 0
+  }
 
   run_lig() {  # case rolling np steps tag
     local c=$1 r=$2 np=$3 n=$4 tag=$5
     local extra=()
     [ "$c" = B ] && extra=(-var stl "$ROOT/data/bench/blade.stl" -var forcefile "$OUT/force.$tag.txt")
+    wait_idle
     echo "== LIGGGHTS case $c rolling $r ranks $np steps $n ($tag)" >&2
     local pre=()
-    [ ${#TIMECMD[@]} -gt 0 ] && pre=("${TIMECMD[@]}" "$OUT/maxrss_kb.$tag")
+    [ ${#TIMECMD[@]} -gt 0 ] && pre=("${TIMECMD[@]}" "$OUT/time.$tag")
+    # machine-wide CPU counters before/after, to tell how much of the machine others used
+    { nproc; head -1 /proc/stat; } > "$OUT/stat.$tag"
     # NB: '-screen none' crashes LIGGGHTS 3.8.0 when it reads an STL, so send screen to a file.
     (cd "$HERE" && "${pre[@]}" "${MPIRUN[@]}" -np "$np" liggghts -in "in.case$c" \
         -var rolling "$r" -var steps "$n" -var datafile "$OUT/bed.data" "${extra[@]}" \
         -log "$OUT/log.$tag" -screen "$OUT/screen.$tag")
+    head -1 /proc/stat >> "$OUT/stat.$tag"
     grep -m1 "^Loop time" "$OUT/log.$tag" >&2
   }
 
-  rm -f "$OUT"/log.* "$OUT"/screen.* "$OUT"/force.* "$OUT"/maxrss_kb.*
+  rm -f "$OUT"/log.*_rep* "$OUT"/screen.*_rep* "$OUT"/force.*_rep* "$OUT"/time.*_rep* "$OUT"/stat.*_rep*
+  if [ "$LONG_STEPS" -gt 0 ]; then rm -f "$OUT"/*.long_*; fi
   # (b) timing runs
   for c in $CASES; do
     for r in $ROLLINGS; do
@@ -76,8 +95,10 @@ if [ "$REUSE" = 0 ]; then
     done
   done
   # (c) physics run: case B, epsd2, 2 ranks, 12,500 steps (0.4 s)
-  run_lig B epsd2 2 "$LONG_STEPS" "long_B_epsd2_np2"
-  if [ "${LONG_CDT:-0}" = 1 ]; then run_lig B cdt 2 "$LONG_STEPS" "long_B_cdt_np2"; fi
+  if [ "$LONG_STEPS" -gt 0 ]; then
+    run_lig B epsd2 2 "$LONG_STEPS" "long_B_epsd2_np2"
+    if [ "${LONG_CDT:-0}" = 1 ]; then run_lig B cdt 2 "$LONG_STEPS" "long_B_cdt_np2"; fi
+  fi
 fi
 
 # (d) dem_core side, same invocation

@@ -82,7 +82,7 @@ impl Material {
                 "must be a positive number of kg/m³",
             ));
         }
-        if !self.rigid && !(self.youngs_modulus.is_finite() && self.youngs_modulus > 0.0) {
+        if !(self.rigid || self.youngs_modulus.is_finite() && self.youngs_modulus > 0.0) {
             return Err(bad(
                 "youngs_modulus",
                 self.youngs_modulus,

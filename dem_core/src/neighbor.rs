@@ -212,6 +212,7 @@ pub(crate) fn build_pairs(
             let mut shifts = Vec::with_capacity((hi - lo) * 8);
             let mut stencil = Vec::with_capacity(27);
             let mut last_cell = u32::MAX;
+            #[allow(clippy::needless_range_loop)]
             for i in lo..hi {
                 let ci = cells[i];
                 if ci != last_cell {
@@ -232,12 +233,9 @@ pub(crate) fn build_pairs(
                     };
                     for j in first..e {
                         let ju = j as usize;
-                        if ju == i && code == crate::domain::NO_SHIFT {
-                            continue;
-                        }
-                        if ju < i || (ju == i) {
-                            // Each unordered pair once: the owner is the lower index; a
-                            // self-image (ju == i through a wrap) cannot occur with ≥ 3 cells.
+                        // Each unordered pair once, owned by the lower index; a self-image
+                        // through a wrap cannot occur with at least 3 cells per periodic axis.
+                        if ju <= i {
                             continue;
                         }
                         let d = xi - (p.pos[ju] + shift);

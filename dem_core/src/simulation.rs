@@ -265,6 +265,7 @@ impl SimulationBuilder {
             wall_results: Vec::new(),
             ref_pos: Vec::new(),
             grid: None,
+            shift_table: std::array::from_fn(|c| self.domain.image_shift(c as u8)),
             stats: Stats::default(),
             short_contacts: AtomicU64::new(0),
             warnings: Vec::new(),
@@ -291,6 +292,8 @@ struct PairList {
     shift: Vec<u8>,
     hist: Vec<ContactHistory>,
     out: Vec<PairOut>,
+    /// 1 while the pair touches: the gather skips the others without reading their output.
+    active: Vec<u8>,
     rev_start: Vec<u32>,
     rev: Vec<u32>,
 }
@@ -341,6 +344,8 @@ pub struct Simulation {
     wall_results: Vec<WallContact>,
     ref_pos: Vec<Vec3>,
     grid: Option<CellGrid>,
+    /// Image shift vectors by image code.
+    shift_table: [Vec3; 27],
     stats: Stats,
     short_contacts: AtomicU64,
     warnings: Vec<String>,
@@ -625,6 +630,7 @@ impl Simulation {
             shift: cand.shift,
             hist,
             out: vec![PairOut::default(); m],
+            active: vec![0; m],
             rev_start,
             rev,
         };
@@ -759,15 +765,20 @@ impl Simulation {
             .for_each(|(i, ((f, t), m))| {
                 let mut fs = g * *m;
                 let mut ts = Vec3::zeros();
-                for k in pl.start[i]..pl.start[i + 1] {
-                    let o = &pl.out[k as usize];
-                    fs += o.force;
-                    ts += o.torque_i;
+                for k in pl.start[i] as usize..pl.start[i + 1] as usize {
+                    if pl.active[k] != 0 {
+                        let o = &pl.out[k];
+                        fs += o.force;
+                        ts += o.torque_i;
+                    }
                 }
                 for k in pl.rev_start[i]..pl.rev_start[i + 1] {
-                    let o = &pl.out[pl.rev[k as usize] as usize];
-                    fs -= o.force;
-                    ts += o.torque_j;
+                    let k = pl.rev[k as usize] as usize;
+                    if pl.active[k] != 0 {
+                        let o = &pl.out[k];
+                        fs -= o.force;
+                        ts += o.torque_j;
+                    }
                 }
                 *f = fs;
                 *t = ts;
@@ -794,23 +805,24 @@ impl Simulation {
         let law = self.law;
         let mats = &self.materials;
         let dt = self.dt;
-        let domain = &self.domain;
         let short = &self.short_contacts;
         let pl = &mut self.pairs;
         let (owner, js, shifts) = (&pl.owner, &pl.j, &pl.shift);
+        let shift_table = &self.shift_table;
         let active = pl
             .hist
             .par_iter_mut()
             .zip(pl.out.par_iter_mut())
+            .zip(pl.active.par_iter_mut())
             .enumerate()
             .with_min_len(512)
-            .map(|(k, (h, o))| {
+            .map(|(k, ((h, o), act))| {
                 let i = owner[k] as usize;
                 let j = js[k] as usize;
                 let xj = if shifts[k] == NO_SHIFT {
                     p.pos[j]
                 } else {
-                    p.pos[j] + domain.image_shift(shifts[k])
+                    p.pos[j] + shift_table[shifts[k] as usize]
                 };
                 let d = p.pos[i] - xj;
                 let (ri, rj) = (p.radius[i], p.radius[j]);
@@ -823,7 +835,7 @@ impl Simulation {
                         }
                         *h = ContactHistory::default();
                     }
-                    *o = PairOut::default();
+                    *act = 0;
                     return 0usize;
                 }
                 let dist = dist2.sqrt();
@@ -852,6 +864,7 @@ impl Simulation {
                     torque_i: -arm * li + cf.rolling_torque,
                     torque_j: -arm * lj - cf.rolling_torque,
                 };
+                *act = 1;
                 1usize
             })
             .sum::<usize>();

@@ -267,7 +267,7 @@ fn child(
             String::from_utf8_lossy(&out.stderr)
         );
     }
-    Ok(serde_json::from_slice(&out.stdout).context("reading the worker's result")?)
+    serde_json::from_slice(&out.stdout).context("reading the worker's result")
 }
 
 /// Entry point of `twin bench`.

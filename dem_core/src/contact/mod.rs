@@ -133,13 +133,13 @@ impl ContactLaw {
     }
 
     /// Whether a pair at this overlap interacts (and so keeps its history).
-    #[inline]
+    #[inline(always)]
     pub fn is_active(&self, overlap: f64, _history: &ContactHistory) -> bool {
         overlap > 0.0
     }
 
     /// Evaluates all parts for one active contact, updating its history.
-    #[inline]
+    #[inline(always)]
     pub fn evaluate(
         &self,
         k: &ContactKinematics,

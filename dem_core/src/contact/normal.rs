@@ -14,7 +14,7 @@ pub enum NormalModel {
 
 impl NormalModel {
     /// Normal force and stiffness for this contact.
-    #[inline]
+    #[inline(always)]
     pub fn response(
         &self,
         k: &ContactKinematics,
@@ -60,7 +60,7 @@ pub struct HertzNormal {
 
 impl HertzNormal {
     /// Force and tangent stiffness.
-    #[inline]
+    #[inline(always)]
     pub fn response(
         &self,
         k: &ContactKinematics,

@@ -20,7 +20,7 @@ pub enum RollingModel {
 
 impl RollingModel {
     /// Rolling torque on i (the partner gets the opposite).
-    #[inline]
+    #[inline(always)]
     pub fn torque(
         &self,
         k: &ContactKinematics,
@@ -67,7 +67,7 @@ pub struct ConstantTorqueRolling {}
 
 impl ConstantTorqueRolling {
     /// Torque on i.
-    #[inline]
+    #[inline(always)]
     pub fn torque(
         &self,
         k: &ContactKinematics,
@@ -91,7 +91,7 @@ pub struct ElasticPlasticRolling {}
 
 impl ElasticPlasticRolling {
     /// Torque on i; updates the accumulated spring torque.
-    #[inline]
+    #[inline(always)]
     pub fn torque(
         &self,
         k: &ContactKinematics,

@@ -23,7 +23,7 @@ impl Default for TangentialModel {
 
 impl TangentialModel {
     /// Tangential force on i.
-    #[inline]
+    #[inline(always)]
     pub fn force(
         &self,
         k: &ContactKinematics,
@@ -64,7 +64,7 @@ pub struct MindlinTangential {
 
 impl MindlinTangential {
     /// Tangential force on i; updates the spring history.
-    #[inline]
+    #[inline(always)]
     pub fn force(
         &self,
         k: &ContactKinematics,
