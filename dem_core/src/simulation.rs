@@ -266,10 +266,19 @@ impl SimulationBuilder {
             ref_pos: Vec::new(),
             grid: None,
             shift_table: std::array::from_fn(|c| self.domain.image_shift(c as u8)),
+            max_gap: 0.0,
             stats: Stats::default(),
             short_contacts: AtomicU64::new(0),
             warnings: Vec::new(),
         };
+        let r_max = sim.particles.max_radius().max(0.0);
+        let nm = sim.materials.len() as u16;
+        for a in 0..nm {
+            for b in 0..nm {
+                let g = sim.law.max_gap(sim.materials.pair(a, b), r_max);
+                sim.max_gap = sim.max_gap.max(g);
+            }
+        }
         sim.check_resolution(self.impact_velocity);
         sim.rebuild()?;
         sim.compute_forces();
@@ -346,6 +355,8 @@ pub struct Simulation {
     grid: Option<CellGrid>,
     /// Image shift vectors by image code.
     shift_table: [Vec3; 27],
+    /// Largest gap across which any contact part acts (0 for purely repulsive laws), m.
+    max_gap: f64,
     stats: Stats,
     short_contacts: AtomicU64,
     warnings: Vec<String>,
@@ -551,7 +562,7 @@ impl Simulation {
         for x in self.particles.pos.iter_mut() {
             self.domain.wrap(x);
         }
-        let cutoff = 2.0 * self.particles.max_radius() + self.skin;
+        let cutoff = 2.0 * self.particles.max_radius() + self.skin + self.max_gap;
         let (mut grid, cells) = CellGrid::new(&self.particles, &self.domain, cutoff)?;
         // Counting sort by cell, stable, so the order is a pure function of the positions.
         let mut order: Vec<u32> = (0..n as u32).collect();
@@ -649,7 +660,7 @@ impl Simulation {
     /// Finds, for every particle, the walls (and mesh triangles) within its radius plus skin.
     fn rebuild_wall_candidates(&mut self) {
         let p = &self.particles;
-        let skin = self.skin;
+        let skin = self.skin + self.max_gap;
         let r_max = p.max_radius();
         let mut cands = Vec::new();
         let mut tris = Vec::new();
@@ -828,7 +839,7 @@ impl Simulation {
                 let (ri, rj) = (p.radius[i], p.radius[j]);
                 let dist2 = d.norm_squared();
                 let rs = ri + rj;
-                if dist2 >= rs * rs {
+                let end = |h: &mut ContactHistory, act: &mut u8| {
                     if h.steps > 0 {
                         if h.steps < 10 {
                             short.fetch_add(1, Ordering::Relaxed);
@@ -836,11 +847,19 @@ impl Simulation {
                         *h = ContactHistory::default();
                     }
                     *act = 0;
-                    return 0usize;
+                    0usize
+                };
+                if dist2 >= rs * rs && !law.acts_at_gap() {
+                    return end(h, act);
                 }
                 let dist = dist2.sqrt();
                 let n = d / dist;
                 let overlap = rs - dist;
+                let pp = mats.pair(p.material[i], p.material[j]);
+                let r_eff = ri * rj / rs;
+                if !law.is_active(overlap, h, pp, r_eff) {
+                    return end(h, act);
+                }
                 let li = ri - 0.5 * overlap;
                 let lj = rj - 0.5 * overlap;
                 let (wi, wj) = (p.omega[i], p.omega[j]);
@@ -850,13 +869,12 @@ impl Simulation {
                 let k_in = ContactKinematics {
                     normal: n,
                     overlap,
-                    r_eff: ri * rj / rs,
+                    r_eff,
                     m_eff: mi * mj / (mi + mj),
                     vn,
                     vt: vrel - n * vn,
                     omega_rel: wi - wj,
                 };
-                let pp = mats.pair(p.material[i], p.material[j]);
                 let cf = law.evaluate(&k_in, pp, h, dt);
                 let arm = n.cross(&cf.tangential);
                 *o = PairOut {
@@ -878,6 +896,7 @@ impl Simulation {
         let dt = self.dt;
         let domain = &self.domain;
         let walls = &self.walls;
+        let max_gap = self.max_gap;
         let old = &self.wall_contacts;
         let tris = &self.candidate_tris;
         let short = &self.short_contacts;
@@ -898,7 +917,7 @@ impl Simulation {
                         WallShape::Plane { .. } => {
                             let (pt, nrm) = w.current_plane().expect("plane");
                             let d = (centre - pt).dot(&nrm);
-                            if d < r {
+                            if d < r + max_gap {
                                 mesh_hits.push(MeshContact {
                                     point: centre - nrm * d,
                                     normal: nrm,
@@ -910,7 +929,13 @@ impl Simulation {
                         }
                         WallShape::Mesh(mesh) => {
                             let list = &tris[c.tri_start as usize..c.tri_end as usize];
-                            mesh.sphere_contacts(&w.positions, centre, r, list, &mut mesh_hits);
+                            mesh.sphere_contacts(
+                                &w.positions,
+                                centre,
+                                r + max_gap,
+                                list,
+                                &mut mesh_hits,
+                            );
                         }
                     }
                     // Old contacts of this (particle, wall, image), for history matching.
@@ -923,7 +948,13 @@ impl Simulation {
                     let mut used = [false; 8];
                     for hit in &mesh_hits {
                         let overlap = r - hit.distance;
-                        if overlap <= 0.0 {
+                        let pp = mats.pair(p.material[i], w.material);
+                        let fresh = ContactHistory::default();
+                        let prior = old[lo..hi]
+                            .iter()
+                            .find(|o| o.normal.dot(&hit.normal) > 0.5)
+                            .map_or(&fresh, |o| &o.hist);
+                        if !law.is_active(overlap, prior, pp, r) {
                             continue;
                         }
                         // Carry the history of the old contact whose normal is closest (within
@@ -962,7 +993,6 @@ impl Simulation {
                             vt: vrel - n * vn,
                             omega_rel: wi - w.state.angular_velocity,
                         };
-                        let pp = mats.pair(p.material[i], w.material);
                         let cf = law.evaluate(&k_in, pp, &mut h, dt);
                         let arm = n.cross(&cf.tangential);
                         out.push(WallContact {

@@ -421,3 +421,59 @@ fn bad_input_gives_errors_not_panics() {
         .build();
     assert!(bad.unwrap_err().to_string().contains("periodic axis 0"));
 }
+
+#[test]
+fn collisions_across_a_periodic_boundary_match_those_inside_the_box_on_every_axis() {
+    let collide = |axis: usize, across: bool| {
+        let table = MaterialTable::new(vec![soil(1e7, 0.5, 0.4, 0.0)], &[]).unwrap();
+        let mut periodic = [false; 3];
+        periodic[axis] = true;
+        let d = Domain {
+            lo: [0.0; 3],
+            hi: [0.2; 3],
+            periodic,
+        };
+        let r = 0.01;
+        let mut e = Vec3::zeros();
+        e[axis] = 1.0;
+        let side = Vec3::new(0.1, 0.1, 0.1) - e * 0.1;
+        let (a, b) = if across {
+            (side + e * 0.185, side + e * 0.015)
+        } else {
+            (side + e * 0.085, side + e * 0.115)
+        };
+        let mut sim = SimulationBuilder::new(table, ContactLaw::default(), d)
+            .gravity(Vec3::zeros())
+            .particles([
+                ParticleInit {
+                    vel: e * 0.5 + Vec3::new(0.01, 0.02, 0.03),
+                    ..ParticleInit::at_rest(1, a, r, 0)
+                },
+                ParticleInit {
+                    vel: -e * 0.5,
+                    ..ParticleInit::at_rest(2, b, r, 0)
+                },
+            ])
+            .build()
+            .unwrap();
+        // Until just after the first collision (they would meet again through the wrap).
+        sim.run((0.04 / sim.dt()) as u64).unwrap();
+        let p = &sim.particles;
+        let k = p.index_of(1).unwrap();
+        (p.vel[k], p.omega[k], sim.stats().rebuilds)
+    };
+    for axis in 0..3 {
+        let (v_in, w_in, _) = collide(axis, false);
+        let (v_across, w_across, rebuilds) = collide(axis, true);
+        assert!(rebuilds > 1);
+        assert!(v_in[axis] < 0.0, "axis {axis}: no rebound inside the box");
+        assert!(
+            (v_in - v_across).norm() < 1e-9,
+            "axis {axis}: {v_in:?} vs {v_across:?}"
+        );
+        assert!(
+            (w_in - w_across).norm() < 1e-7,
+            "axis {axis}: spin {w_in:?} vs {w_across:?}"
+        );
+    }
+}

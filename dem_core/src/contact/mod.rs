@@ -132,10 +132,30 @@ impl ContactLaw {
         }
     }
 
-    /// Whether a pair at this overlap interacts (and so keeps its history).
+    /// Whether a pair at this overlap (negative = gap) interacts, and so keeps its history.
+    /// Parts that pull across a gap (JKR) keep an established contact alive until their cut-off.
     #[inline(always)]
-    pub fn is_active(&self, overlap: f64, _history: &ContactHistory) -> bool {
+    pub fn is_active(
+        &self,
+        overlap: f64,
+        _history: &ContactHistory,
+        _p: &PairParams,
+        _r_eff: f64,
+    ) -> bool {
         overlap > 0.0
+    }
+
+    /// True if some part can act while the surfaces are apart (the engine then evaluates
+    /// near-touching pairs instead of skipping them).
+    #[inline(always)]
+    pub fn acts_at_gap(&self) -> bool {
+        false
+    }
+
+    /// Largest gap (m) across which an established contact can still act for these pair
+    /// parameters and effective radius; the neighbour cut-off grows by it.
+    pub fn max_gap(&self, _p: &PairParams, _r_eff: f64) -> f64 {
+        0.0
     }
 
     /// Evaluates all parts for one active contact, updating its history.
