@@ -281,16 +281,25 @@ impl SimulationBuilder {
         }
         sim.check_resolution(self.impact_velocity);
         sim.rebuild()?;
-        sim.compute_forces();
+        sim.compute_forces(None);
         Ok(sim)
     }
 }
 
+/// The partner's share of a pair's force (the owner's is summed in place).
 #[derive(Clone, Copy, Debug, Default)]
 struct PairOut {
-    force: Vec3,
-    torque_i: Vec3,
+    force_j: Vec3,
     torque_j: Vec3,
+}
+
+/// Forgets a contact's history when it ends, counting it if it was too short to resolve.
+#[inline]
+fn end_contact(h: &mut ContactHistory, short: &AtomicU64) {
+    if h.steps > 0 && h.steps < 10 {
+        short.fetch_add(1, Ordering::Relaxed);
+    }
+    *h = ContactHistory::default();
 }
 
 #[derive(Clone, Debug, Default)]
@@ -524,20 +533,7 @@ impl Simulation {
             self.rebuild_wall_candidates();
             self.stats.wall_rebuilds += 1;
         }
-        self.compute_forces();
-        let p = &mut self.particles;
-        p.vel
-            .par_iter_mut()
-            .zip(p.omega.par_iter_mut())
-            .zip(p.force.par_iter())
-            .zip(p.torque.par_iter())
-            .zip(p.inv_mass.par_iter())
-            .zip(p.inv_inertia.par_iter())
-            .with_min_len(1024)
-            .for_each(|(((((v, w), f), t), im), ii)| {
-                *v += f * (im * half);
-                *w += t * (ii * half);
-            });
+        self.compute_forces(Some(half));
         Ok(())
     }
 
@@ -634,6 +630,7 @@ impl Simulation {
             rev[fill[j as usize] as usize] = k as u32;
             fill[j as usize] += 1;
         }
+        let active: Vec<u8> = hist.iter().map(|h| u8::from(h.steps > 0)).collect();
         self.pairs = PairList {
             start: cand.start,
             owner,
@@ -641,7 +638,7 @@ impl Simulation {
             shift: cand.shift,
             hist,
             out: vec![PairOut::default(); m],
-            active: vec![0; m],
+            active,
             rev_start,
             rev,
         };
@@ -760,40 +757,12 @@ impl Simulation {
         self.candidate_tris = tris;
     }
 
-    /// Forces and torques of the current configuration.
-    fn compute_forces(&mut self) {
+    /// Forces and torques of the current configuration; with `kick`, also the closing
+    /// half-step velocity update (fused into the same pass over the particles).
+    fn compute_forces(&mut self, kick: Option<f64>) {
         self.pair_forces();
         self.wall_forces();
         let p = &mut self.particles;
-        let pl = &self.pairs;
-        let g = self.gravity;
-        p.force
-            .par_iter_mut()
-            .zip(p.torque.par_iter_mut())
-            .zip(p.mass.par_iter())
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, ((f, t), m))| {
-                let mut fs = g * *m;
-                let mut ts = Vec3::zeros();
-                for k in pl.start[i] as usize..pl.start[i + 1] as usize {
-                    if pl.active[k] != 0 {
-                        let o = &pl.out[k];
-                        fs += o.force;
-                        ts += o.torque_i;
-                    }
-                }
-                for k in pl.rev_start[i]..pl.rev_start[i + 1] {
-                    let k = pl.rev[k as usize] as usize;
-                    if pl.active[k] != 0 {
-                        let o = &pl.out[k];
-                        fs -= o.force;
-                        ts += o.torque_j;
-                    }
-                }
-                *f = fs;
-                *t = ts;
-            });
         for w in &mut self.walls {
             w.load = WallLoad::default();
         }
@@ -802,88 +771,165 @@ impl Simulation {
             p.force[i] += c.force;
             p.torque[i] += c.torque;
             let w = &mut self.walls[c.wall as usize];
-            let r = c.point - self.domain.image_shift(c.shift) - w.state.origin;
-            w.load.force -= c.force;
             // The wall sees the contact at its own (unshifted) location.
+            let r = c.point - self.shift_table[c.shift as usize] - w.state.origin;
+            w.load.force -= c.force;
             w.load.torque += r.cross(&(-c.force));
             w.load.contacts += 1;
         }
         self.stats.wall_contacts = self.wall_contacts.len();
+        let pl = &self.pairs;
+        let g = self.gravity;
+        let half = kick.unwrap_or(0.0);
+        p.force
+            .par_iter_mut()
+            .zip(p.torque.par_iter_mut())
+            .zip(p.vel.par_iter_mut())
+            .zip(p.omega.par_iter_mut())
+            .zip(p.mass.par_iter())
+            .zip(p.inv_inertia.par_iter())
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(i, (((((f, t), v), w), m), ii))| {
+                let mut fs = *f;
+                let mut ts = *t;
+                for k in pl.rev_start[i]..pl.rev_start[i + 1] {
+                    let k = pl.rev[k as usize] as usize;
+                    if pl.active[k] != 0 {
+                        let o = &pl.out[k];
+                        fs += o.force_j;
+                        ts += o.torque_j;
+                    }
+                }
+                fs += g * *m;
+                *f = fs;
+                *t = ts;
+                if kick.is_some() {
+                    *v += fs * (half / *m);
+                    *w += ts * (ii * half);
+                }
+            });
     }
 
+    /// Pair forces, grouped by the owning (lower-index) particle: its sum is kept locally and
+    /// written to `particles.force`, the partner's share goes to `out` for the gather.
     fn pair_forces(&mut self) {
-        let p = &self.particles;
+        const CHUNK: usize = 256;
         let law = self.law;
         let mats = &self.materials;
         let dt = self.dt;
         let short = &self.short_contacts;
-        let pl = &mut self.pairs;
-        let (owner, js, shifts) = (&pl.owner, &pl.j, &pl.shift);
         let shift_table = &self.shift_table;
-        let active = pl
-            .hist
-            .par_iter_mut()
-            .zip(pl.out.par_iter_mut())
-            .zip(pl.active.par_iter_mut())
-            .enumerate()
-            .with_min_len(512)
-            .map(|(k, ((h, o), act))| {
-                let i = owner[k] as usize;
-                let j = js[k] as usize;
-                let xj = if shifts[k] == NO_SHIFT {
-                    p.pos[j]
-                } else {
-                    p.pos[j] + shift_table[shifts[k] as usize]
-                };
-                let d = p.pos[i] - xj;
-                let (ri, rj) = (p.radius[i], p.radius[j]);
-                let dist2 = d.norm_squared();
-                let rs = ri + rj;
-                let end = |h: &mut ContactHistory, act: &mut u8| {
-                    if h.steps > 0 {
-                        if h.steps < 10 {
-                            short.fetch_add(1, Ordering::Relaxed);
+        let Particles {
+            pos,
+            vel,
+            omega,
+            force,
+            torque,
+            radius,
+            mass,
+            material,
+            ..
+        } = &mut self.particles;
+        let (pos, vel, omega, radius, mass, material) =
+            (&*pos, &*vel, &*omega, &*radius, &*mass, &*material);
+        let n = pos.len();
+        let pl = &mut self.pairs;
+        let (start, js, shifts) = (&pl.start, &pl.j, &pl.shift);
+        let mut jobs = Vec::with_capacity(n.div_ceil(CHUNK));
+        {
+            let (mut hist, mut out, mut act) =
+                (&mut pl.hist[..], &mut pl.out[..], &mut pl.active[..]);
+            let (mut fo, mut to) = (&mut force[..], &mut torque[..]);
+            let mut i0 = 0;
+            while i0 < n {
+                let i1 = (i0 + CHUNK).min(n);
+                let len = (start[i1] - start[i0]) as usize;
+                let (h, hr) = std::mem::take(&mut hist).split_at_mut(len);
+                let (o, or) = std::mem::take(&mut out).split_at_mut(len);
+                let (a, ar) = std::mem::take(&mut act).split_at_mut(len);
+                let (f, fr) = std::mem::take(&mut fo).split_at_mut(i1 - i0);
+                let (t, tr) = std::mem::take(&mut to).split_at_mut(i1 - i0);
+                (hist, out, act, fo, to) = (hr, or, ar, fr, tr);
+                jobs.push((i0, h, o, a, f, t));
+                i0 = i1;
+            }
+        }
+        let active = jobs
+            .into_par_iter()
+            .map(|(i0, hist, out, act, fo, to)| {
+                let k0 = start[i0] as usize;
+                let mut count = 0usize;
+                for (li, (fi, ti)) in fo.iter_mut().zip(to.iter_mut()).enumerate() {
+                    let i = i0 + li;
+                    let (xi, ri, vi, wi, mi, mati) =
+                        (pos[i], radius[i], vel[i], omega[i], mass[i], material[i]);
+                    let mut fsum = Vec3::zeros();
+                    let mut tsum = Vec3::zeros();
+                    for k in start[i] as usize..start[i + 1] as usize {
+                        let kl = k - k0;
+                        let j = js[k] as usize;
+                        let xj = if shifts[k] == NO_SHIFT {
+                            pos[j]
+                        } else {
+                            pos[j] + shift_table[shifts[k] as usize]
+                        };
+                        let d = xi - xj;
+                        let rj = radius[j];
+                        let dist2 = d.norm_squared();
+                        let rs = ri + rj;
+                        let was = act[kl] != 0;
+                        if dist2 >= rs * rs && !law.acts_at_gap() {
+                            if was {
+                                end_contact(&mut hist[kl], short);
+                                act[kl] = 0;
+                            }
+                            continue;
                         }
-                        *h = ContactHistory::default();
+                        let dist = dist2.sqrt();
+                        let nrm = d * (1.0 / dist);
+                        let overlap = rs - dist;
+                        let pp = mats.pair(mati, material[j]);
+                        let r_eff = ri * rj / rs;
+                        let h = &mut hist[kl];
+                        if !law.is_active(overlap, h, pp, r_eff) {
+                            if was {
+                                end_contact(h, short);
+                                act[kl] = 0;
+                            }
+                            continue;
+                        }
+                        let li_ = ri - 0.5 * overlap;
+                        let lj = rj - 0.5 * overlap;
+                        let wj = omega[j];
+                        let vrel = vi - vel[j] - (wi * li_ + wj * lj).cross(&nrm);
+                        let vn = vrel.dot(&nrm);
+                        let mj = mass[j];
+                        let k_in = ContactKinematics {
+                            normal: nrm,
+                            overlap,
+                            r_eff,
+                            m_eff: mi * mj / (mi + mj),
+                            vn,
+                            vt: vrel - nrm * vn,
+                            omega_rel: wi - wj,
+                        };
+                        let cf = law.evaluate(&k_in, pp, h, dt);
+                        let arm = nrm.cross(&cf.tangential);
+                        let f = nrm * cf.normal + cf.tangential;
+                        fsum += f;
+                        tsum += -arm * li_ + cf.rolling_torque;
+                        out[kl] = PairOut {
+                            force_j: -f,
+                            torque_j: -arm * lj - cf.rolling_torque,
+                        };
+                        act[kl] = 1;
+                        count += 1;
                     }
-                    *act = 0;
-                    0usize
-                };
-                if dist2 >= rs * rs && !law.acts_at_gap() {
-                    return end(h, act);
+                    *fi = fsum;
+                    *ti = tsum;
                 }
-                let dist = dist2.sqrt();
-                let n = d / dist;
-                let overlap = rs - dist;
-                let pp = mats.pair(p.material[i], p.material[j]);
-                let r_eff = ri * rj / rs;
-                if !law.is_active(overlap, h, pp, r_eff) {
-                    return end(h, act);
-                }
-                let li = ri - 0.5 * overlap;
-                let lj = rj - 0.5 * overlap;
-                let (wi, wj) = (p.omega[i], p.omega[j]);
-                let vrel = p.vel[i] - p.vel[j] - (wi * li + wj * lj).cross(&n);
-                let vn = vrel.dot(&n);
-                let (mi, mj) = (p.mass[i], p.mass[j]);
-                let k_in = ContactKinematics {
-                    normal: n,
-                    overlap,
-                    r_eff,
-                    m_eff: mi * mj / (mi + mj),
-                    vn,
-                    vt: vrel - n * vn,
-                    omega_rel: wi - wj,
-                };
-                let cf = law.evaluate(&k_in, pp, h, dt);
-                let arm = n.cross(&cf.tangential);
-                *o = PairOut {
-                    force: n * cf.normal + cf.tangential,
-                    torque_i: -arm * li + cf.rolling_torque,
-                    torque_j: -arm * lj - cf.rolling_torque,
-                };
-                *act = 1;
-                1usize
+                count
             })
             .sum::<usize>();
         self.stats.pair_contacts = active;
