@@ -23,6 +23,7 @@ pub mod repose;
 pub mod scene;
 pub mod shapes;
 pub mod simulation;
+pub mod soil_bin;
 pub mod timestep;
 pub mod wall;
 

@@ -46,6 +46,31 @@ pub trait Kinematics: Send + Sync + std::fmt::Debug {
     fn state(&self, t: f64) -> RigidState;
 }
 
+/// Straight-line motion at a constant velocity from a given place and time: the building
+/// block of controllers that change a wall's velocity while running without a jump in
+/// position (start the new segment where the old one is now).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearSegment {
+    /// Time the segment starts, s.
+    pub t0: f64,
+    /// Displacement from the reference configuration at t0, m.
+    pub offset: Vec3,
+    /// Velocity, m/s.
+    pub velocity: Vec3,
+}
+
+impl Kinematics for LinearSegment {
+    fn state(&self, t: f64) -> RigidState {
+        let d = self.offset + self.velocity * (t - self.t0);
+        RigidState {
+            transform: Isometry3::translation(d.x, d.y, d.z),
+            origin: d,
+            linear_velocity: self.velocity,
+            angular_velocity: Vec3::zeros(),
+        }
+    }
+}
+
 /// A scalar function of time with its derivative: displacement (m) or angle (rad).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]

@@ -129,9 +129,11 @@ pub fn random_box(
     let mut out: Vec<ParticleInit> = Vec::with_capacity(count);
     let max_attempts = 200 * count + 1000;
     let mut attempts = 0;
+    // A radius is kept until it is placed: redrawing after a failed try would favour small
+    // particles and bias the size distribution.
+    let mut r = radii.draw(0, &mut rng);
     while out.len() < count && attempts < max_attempts {
         attempts += 1;
-        let r = radii.draw(out.len(), &mut rng);
         let p = Vec3::new(
             lo.x + r + (ext.x - 2.0 * r) * rng.random::<f64>(),
             lo.y + r + (ext.y - 2.0 * r) * rng.random::<f64>(),
@@ -165,6 +167,7 @@ pub fn random_box(
                 r,
                 material,
             ));
+            r = radii.draw(out.len(), &mut rng);
         }
     }
     if out.len() < count {
@@ -204,6 +207,12 @@ mod tests {
                 assert!((a[i].pos - a[j].pos).norm() >= a[i].radius + a[j].radius);
             }
         }
+        let mean_r3 = a.iter().map(|p| p.radius.powi(3)).sum::<f64>() / a.len() as f64;
+        let expect = 0.004f64.powi(3) * (1.5f64.powi(4) - 0.5f64.powi(4)) / 4.0;
+        assert!(
+            (mean_r3 / expect - 1.0).abs() < 0.1,
+            "size distribution biased: {mean_r3} vs {expect}"
+        );
         let c = random_box(lo, hi, 300, &d, 0, 8, 0).unwrap();
         assert_ne!(a[0].pos, c[0].pos);
         let err = random_box(lo, hi, 5_000, &d, 0, 7, 0).unwrap_err();

@@ -33,7 +33,7 @@ pub struct Particles {
 }
 
 /// One sphere's initial state, for building [`Particles`].
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ParticleInit {
     /// Identifier.
     pub id: u64,

@@ -45,9 +45,18 @@ pub enum ReposeError {
 }
 
 /// Measures the heap angle around the vertical axis through `centre` (x, y), floor at `floor_z`.
-pub fn measure_angle(pos: &[Vec3], radius: &[f64], centre: [f64; 2], floor_z: f64, sectors: usize) -> Result<ReposeAngle, ReposeError> {
+pub fn measure_angle(
+    pos: &[Vec3],
+    radius: &[f64],
+    centre: [f64; 2],
+    floor_z: f64,
+    sectors: usize,
+) -> Result<ReposeAngle, ReposeError> {
     if pos.len() < 50 || sectors == 0 {
-        return Err(ReposeError::NoHeap(format!("{} particles, {sectors} sectors (need ≥ 50 particles)", pos.len())));
+        return Err(ReposeError::NoHeap(format!(
+            "{} particles, {sectors} sectors (need ≥ 50 particles)",
+            pos.len()
+        )));
     }
     let d_mean = 2.0 * radius.iter().sum::<f64>() / radius.len() as f64;
     let mut per_sector: Vec<Vec<(f64, f64)>> = vec![Vec::new(); sectors];
@@ -99,7 +108,10 @@ pub fn measure_angle(pos: &[Vec3], radius: &[f64], centre: [f64; 2], floor_z: f6
             continue;
         }
         let n = fit.len() as f64;
-        let (mx, my) = (fit.iter().map(|p| p.0).sum::<f64>() / n, fit.iter().map(|p| p.1).sum::<f64>() / n);
+        let (mx, my) = (
+            fit.iter().map(|p| p.0).sum::<f64>() / n,
+            fit.iter().map(|p| p.1).sum::<f64>() / n,
+        );
         let sxx: f64 = fit.iter().map(|p| (p.0 - mx).powi(2)).sum();
         let sxy: f64 = fit.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
         if sxx <= 0.0 {
@@ -115,7 +127,9 @@ pub fn measure_angle(pos: &[Vec3], radius: &[f64], centre: [f64; 2], floor_z: f6
         )));
     }
     let m = angles.iter().sum::<f64>() / angles.len() as f64;
-    let sd = (angles.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (angles.len().max(2) - 1) as f64).sqrt();
+    let sd = (angles.iter().map(|a| (a - m).powi(2)).sum::<f64>()
+        / (angles.len().max(2) - 1) as f64)
+        .sqrt();
     Ok(ReposeAngle {
         angle_deg: m,
         spread_deg: sd,
@@ -155,7 +169,10 @@ impl Default for CylinderLift {
             cylinder_height: 0.12,
             lift_speed: 0.05,
             particles: 1500,
-            radius: RadiusDistribution::Scaled { base: 0.003, scale: [0.5, 1.5] },
+            radius: RadiusDistribution::Scaled {
+                base: 0.003,
+                scale: [0.5, 1.5],
+            },
             seed: 1,
             settle_s: 0.4,
             rest_s: 0.5,
@@ -192,7 +209,13 @@ pub enum LiftError {
 
 impl CylinderLift {
     /// Runs the rig with `soil` particles on a floor and tube of `wall` material.
-    pub fn run(&self, law: ContactLaw, soil: Material, wall: Material, pairs: &[PairEntry]) -> Result<LiftResult, LiftError> {
+    pub fn run(
+        &self,
+        law: ContactLaw,
+        soil: Material,
+        wall: Material,
+        pairs: &[PairEntry],
+    ) -> Result<LiftResult, LiftError> {
         let rc = self.cylinder_radius;
         let h = self.cylinder_height;
         let (_, r_max) = self.radius.bounds();
@@ -213,13 +236,23 @@ impl CylinderLift {
             pivot: [0.0; 3],
             translation: vec![Translation {
                 direction: [0.0, 0.0, 1.0],
-                functions: vec![TimeFunction::Ramp { t_start: lift_start, t_end: lift_start + 1e-3, from: 0.0, to: self.lift_speed }],
+                functions: vec![TimeFunction::Ramp {
+                    t_start: lift_start,
+                    t_end: lift_start + 1e-3,
+                    from: 0.0,
+                    to: self.lift_speed,
+                }],
             }],
             rotation: None,
         };
-        let tube = open_cylinder(Vec3::zeros(), rc, h, 48, 3).map_err(|e| LiftError::Invalid(e.to_string()))?;
+        let tube = open_cylinder(Vec3::zeros(), rc, h, 48, 3)
+            .map_err(|e| LiftError::Invalid(e.to_string()))?;
         let span = 6.0 * rc + h;
-        let domain = Domain { lo: [-span; 3], hi: [span, span, 3.0 * h + span], periodic: [false; 3] };
+        let domain = Domain {
+            lo: [-span; 3],
+            hi: [span, span, 3.0 * h + span],
+            periodic: [false; 3],
+        };
         let mut sim = SimulationBuilder::new(table, law, domain)
             .time_step(TimeStep::RayleighFraction(0.2))
             .particles(fill)
@@ -230,18 +263,29 @@ impl CylinderLift {
         let settle_steps = (lift_start / sim.dt()).ceil() as u64;
         sim.run(settle_steps)?;
         let p = &sim.particles;
-        let z_top = (0..p.len()).map(|k| p.pos[k].z + p.radius[k]).fold(0.0, f64::max);
+        let z_top = (0..p.len())
+            .map(|k| p.pos[k].z + p.radius[k])
+            .fold(0.0, f64::max);
         let lift_time = (z_top + 2.0 * r_max) / self.lift_speed;
         let more = ((lift_time + self.rest_s) / sim.dt()).ceil() as u64;
         sim.run(more)?;
         let steps = settle_steps + more;
         let p = &sim.particles;
         // Grains that rolled far away are not part of the heap.
-        let keep: Vec<usize> = (0..p.len()).filter(|&k| p.pos[k].z > -1e-3 && (p.pos[k].x.powi(2) + p.pos[k].y.powi(2)).sqrt() < 5.0 * rc).collect();
+        let keep: Vec<usize> = (0..p.len())
+            .filter(|&k| {
+                p.pos[k].z > -1e-3 && (p.pos[k].x.powi(2) + p.pos[k].y.powi(2)).sqrt() < 5.0 * rc
+            })
+            .collect();
         let pos: Vec<Vec3> = keep.iter().map(|&k| p.pos[k]).collect();
         let rad: Vec<f64> = keep.iter().map(|&k| p.radius[k]).collect();
         let angle = measure_angle(&pos, &rad, [0.0, 0.0], 0.0, 8)?;
-        Ok(LiftResult { angle, steps, particles: p.len(), dt: sim.dt() })
+        Ok(LiftResult {
+            angle,
+            steps,
+            particles: p.len(),
+            dt: sim.dt(),
+        })
     }
 }
 
@@ -275,7 +319,11 @@ mod tests {
         for a in [20.0, 30.0, 40.0] {
             let (p, r) = cone(a, 0.1, 0.002);
             let m = measure_angle(&p, &r, [0.0, 0.0], 0.0, 8).unwrap();
-            assert!((m.angle_deg - a).abs() < 2.0, "{a}: measured {}", m.angle_deg);
+            assert!(
+                (m.angle_deg - a).abs() < 2.0,
+                "{a}: measured {}",
+                m.angle_deg
+            );
             assert!(m.spread_deg < 2.0);
         }
     }
@@ -285,7 +333,11 @@ mod tests {
         let mut p = Vec::new();
         for i in 0..40 {
             for j in 0..40 {
-                p.push(Vec3::new(i as f64 * 0.004 - 0.08, j as f64 * 0.004 - 0.08, 0.002));
+                p.push(Vec3::new(
+                    i as f64 * 0.004 - 0.08,
+                    j as f64 * 0.004 - 0.08,
+                    0.002,
+                ));
             }
         }
         let r = vec![0.002; p.len()];

@@ -8,8 +8,17 @@ type Vec3 = Vector3<f64>;
 
 /// An open tube (no caps) of the given radius and height, axis along z from `base`, with
 /// `segments` facets around (the facet chord error is r (1 − cos(π/segments))).
-pub fn open_cylinder(base: Vec3, radius: f64, height: f64, segments: usize, rings: usize) -> Result<TriMesh, MeshError> {
-    if !(radius > 0.0 && height > 0.0 && radius.is_finite() && height.is_finite()) || segments < 3 || rings < 1 {
+pub fn open_cylinder(
+    base: Vec3,
+    radius: f64,
+    height: f64,
+    segments: usize,
+    rings: usize,
+) -> Result<TriMesh, MeshError> {
+    if !(radius > 0.0 && height > 0.0 && radius.is_finite() && height.is_finite())
+        || segments < 3
+        || rings < 1
+    {
         return Err(MeshError::Parse(format!(
             "cylinder needs radius > 0, height > 0, at least 3 segments and 1 ring (got r = {radius}, h = {height}, {segments} segments, {rings} rings)"
         )));
@@ -39,7 +48,11 @@ pub fn open_cylinder(base: Vec3, radius: f64, height: f64, segments: usize, ring
 /// A closed axis-aligned box between `lo` and `hi` (12 triangles, outward normals).
 pub fn closed_box(lo: Vec3, hi: Vec3) -> Result<TriMesh, MeshError> {
     let c = |x: bool, y: bool, z: bool| {
-        Vec3::new(if x { hi.x } else { lo.x }, if y { hi.y } else { lo.y }, if z { hi.z } else { lo.z })
+        Vec3::new(
+            if x { hi.x } else { lo.x },
+            if y { hi.y } else { lo.y },
+            if z { hi.z } else { lo.z },
+        )
     };
     let v = vec![
         c(false, false, false),

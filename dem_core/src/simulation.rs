@@ -422,6 +422,18 @@ impl Simulation {
         self.walls.iter().position(|w| w.name == name)
     }
 
+    /// Replaces wall `k`'s motion from now on. The new kinematics should continue from the
+    /// wall's current pose (see [`crate::motion::LinearSegment`]); a jump is applied as is.
+    pub fn set_wall_kinematics(
+        &mut self,
+        k: usize,
+        kinematics: Option<Box<dyn crate::motion::Kinematics>>,
+    ) {
+        let w = &mut self.walls[k];
+        w.kinematics = kinematics;
+        w.update(self.time);
+    }
+
     /// Load on wall `k` during the last step.
     pub fn wall_load(&self, k: usize) -> WallLoad {
         self.walls[k].load

@@ -1,0 +1,485 @@
+//! Virtual soil bins: layered creation, compaction to a target bulk density, settling until
+//! the kinetic energy is negligible, and a text format to save and reload a generated bin so
+//! a run does not regenerate its soil.
+//!
+//! Procedure (as the field study's EDEM bins): each layer is rained into the box above the
+//! current surface at a loose random packing and settled under gravity; after the last layer a
+//! lid descends until the bulk density under it reaches the target (plus a small overshoot to
+//! cover the elastic rebound), holds, and lifts away; the bed then settles. Bulk density is
+//! measured in a core region (full bin area, from 10 % to 80 % of the surface height, particles
+//! counted by their centres), away from the floor's wall effect and the rough surface.
+
+use crate::contact::ContactLaw;
+use crate::domain::Domain;
+use crate::material::MaterialTable;
+use crate::motion::LinearSegment;
+use crate::packing::{random_box, RadiusDistribution};
+use crate::particles::ParticleInit;
+use crate::simulation::{SimError, Simulation, SimulationBuilder, TimeStep};
+use crate::wall::Wall;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+type Vec3 = Vector3<f64>;
+
+/// One layer of a bin.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Layer {
+    /// Material index of the layer's particles.
+    pub material: u16,
+    /// Settled thickness this layer should reach, m.
+    pub thickness: f64,
+}
+
+/// What bin to make.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SoilBinSpec {
+    /// Length along x (travel direction), m.
+    pub length: f64,
+    /// Width along y, m.
+    pub width: f64,
+    /// Layers from the bottom up.
+    pub layers: Vec<Layer>,
+    /// Base radius; radii are base × U(scale[0], scale[1]).
+    pub base_radius: f64,
+    /// Radius scale range (the study: 0.5–1.5).
+    pub scale: [f64; 2],
+    /// Target bulk density, kg/m³ (None: as settled under gravity).
+    pub target_bulk_density: Option<f64>,
+    /// Periodic in x and y (else side walls).
+    pub periodic: [bool; 2],
+    /// Random seed.
+    pub seed: u64,
+    /// Settled when kinetic energy per particle falls below this fraction of m g r.
+    pub rest_tolerance: f64,
+    /// Longest time any settling phase may take, s.
+    pub max_settle_s: f64,
+}
+
+impl Default for SoilBinSpec {
+    fn default() -> Self {
+        Self {
+            length: 2.5,
+            width: 2.5,
+            layers: vec![Layer {
+                material: 0,
+                thickness: 0.4,
+            }],
+            base_radius: 0.01,
+            scale: [0.5, 1.5],
+            target_bulk_density: Some(1536.0),
+            periodic: [true, true],
+            seed: 1,
+            rest_tolerance: 1e-3,
+            max_settle_s: 1.5,
+        }
+    }
+}
+
+/// A generated, settled bin.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SoilBin {
+    /// Length along x, m.
+    pub length: f64,
+    /// Width along y, m.
+    pub width: f64,
+    /// Periodic in x and y.
+    pub periodic: [bool; 2],
+    /// Mean surface height, m.
+    pub surface: f64,
+    /// Bulk density in the core region, kg/m³.
+    pub bulk_density: f64,
+    /// The particles at rest.
+    pub particles: Vec<ParticleInit>,
+}
+
+/// Errors generating or reading bins.
+#[derive(Debug, thiserror::Error)]
+pub enum BinError {
+    /// Bad specification.
+    #[error("soil bin: {0}")]
+    Invalid(String),
+    /// Simulation failure.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// Unreadable bin file.
+    #[error("soil bin file, line {line}: {why}")]
+    Parse {
+        /// 1-based line.
+        line: usize,
+        /// Problem.
+        why: String,
+    },
+}
+
+/// Bulk density (kg/m³) of the particles whose centres lie in z ∈ [z0, z1] over the area.
+pub fn core_density(sim: &Simulation, area: f64, z0: f64, z1: f64) -> f64 {
+    let p = &sim.particles;
+    let m: f64 = (0..p.len())
+        .filter(|&k| p.pos[k].z >= z0 && p.pos[k].z < z1)
+        .map(|k| p.mass[k])
+        .sum();
+    m / (area * (z1 - z0))
+}
+
+/// Mean surface height: the mean over columns (two mean diameters wide) of the highest top.
+pub fn surface_height(sim: &Simulation, lo: [f64; 2], size: [f64; 2], d: f64) -> f64 {
+    let p = &sim.particles;
+    let nx = ((size[0] / (2.0 * d)) as usize).max(1);
+    let ny = ((size[1] / (2.0 * d)) as usize).max(1);
+    let mut top = vec![f64::NEG_INFINITY; nx * ny];
+    for k in 0..p.len() {
+        let ix = (((p.pos[k].x - lo[0]) / size[0] * nx as f64)
+            .floor()
+            .max(0.0) as usize)
+            .min(nx - 1);
+        let iy = (((p.pos[k].y - lo[1]) / size[1] * ny as f64)
+            .floor()
+            .max(0.0) as usize)
+            .min(ny - 1);
+        let t = &mut top[iy * nx + ix];
+        *t = t.max(p.pos[k].z + p.radius[k]);
+    }
+    let filled: Vec<f64> = top.into_iter().filter(|t| t.is_finite()).collect();
+    filled.iter().sum::<f64>() / filled.len().max(1) as f64
+}
+
+/// Runs until the kinetic energy per particle is below `tol` · m g r (or `max_s` passes).
+fn settle(sim: &mut Simulation, tol: f64, max_s: f64) -> Result<(), SimError> {
+    let p = &sim.particles;
+    let n = p.len().max(1) as f64;
+    let m = p.mass.iter().sum::<f64>() / n;
+    let r = p.radius.iter().sum::<f64>() / n;
+    let limit = tol * m * 9.81 * r * n;
+    let t_end = sim.time() + max_s;
+    let chunk = ((0.01 / sim.dt()).ceil() as u64).max(1);
+    // Let motion start before judging rest.
+    sim.run(chunk * 5)?;
+    while sim.time() < t_end {
+        sim.run(chunk)?;
+        let e = sim.energy();
+        if e.translational + e.rotational < limit {
+            break;
+        }
+    }
+    Ok(())
+}
+
+impl SoilBinSpec {
+    /// Generates the bin with this contact law and materials.
+    pub fn generate(
+        &self,
+        law: ContactLaw,
+        materials: &MaterialTable,
+    ) -> Result<SoilBin, BinError> {
+        if !(self.length > 0.0 && self.width > 0.0 && self.base_radius > 0.0)
+            || self.layers.is_empty()
+        {
+            return Err(BinError::Invalid(
+                "length, width and base radius must be positive and there must be a layer".into(),
+            ));
+        }
+        let dist = RadiusDistribution::Scaled {
+            base: self.base_radius,
+            scale: self.scale,
+        };
+        dist.validate().map_err(BinError::Invalid)?;
+        let total: f64 = self.layers.iter().map(|l| l.thickness).sum();
+        let rho_b = self.target_bulk_density.unwrap_or(0.0);
+        let area = self.length * self.width;
+        let mean_vol = 4.0 / 3.0 * std::f64::consts::PI * self.base_radius.powi(3) * {
+            let (a, b) = (self.scale[0], self.scale[1]);
+            (b.powi(4) - a.powi(4)) / (4.0 * (b - a))
+        };
+        let height = total * 6.0 + 0.2;
+        let domain = Domain {
+            lo: [0.0, 0.0, -0.1],
+            hi: [self.length, self.width, height],
+            periodic: [self.periodic[0], self.periodic[1], false],
+        };
+        let mut particles: Vec<ParticleInit> = Vec::new();
+        let mut surface = 0.0;
+        let mut bulk;
+        let mut sim: Option<Simulation> = None;
+        let r_max = self.base_radius * self.scale[1];
+        for (li, layer) in self.layers.iter().enumerate() {
+            let mat = materials
+                .materials()
+                .get(layer.material as usize)
+                .ok_or_else(|| {
+                    BinError::Invalid(format!(
+                        "layer {li}: material index {} does not exist",
+                        layer.material
+                    ))
+                })?;
+            // Solid fraction ~0.6 once settled; rain in loosely (~0.18) above the surface.
+            let solid = if rho_b > 0.0 {
+                rho_b / mat.density
+            } else {
+                0.58
+            };
+            let count = (solid * area * layer.thickness / mean_vol).round() as usize;
+            let fill_h = layer.thickness * solid / 0.18 + 4.0 * r_max;
+            let margin = if self.periodic[0] { 0.0 } else { r_max };
+            let lo = Vec3::new(
+                margin,
+                if self.periodic[1] { 0.0 } else { r_max },
+                surface + r_max,
+            );
+            let hi = Vec3::new(
+                self.length - margin,
+                self.width - if self.periodic[1] { 0.0 } else { r_max },
+                surface + r_max + fill_h,
+            );
+            let first = particles.len() as u64;
+            let new = random_box(
+                lo,
+                hi,
+                count,
+                &dist,
+                layer.material,
+                self.seed.wrapping_add(li as u64),
+                first,
+            )
+            .map_err(|e| BinError::Invalid(format!("layer {li}: {e}")))?;
+            if let Some(s) = &sim {
+                particles = snapshot(s);
+            }
+            particles.extend(new);
+            let mut s = self
+                .builder(law, materials, domain, height)
+                .particles(particles.clone())
+                .build()?;
+            settle(&mut s, self.rest_tolerance, self.max_settle_s)?;
+            surface = surface_height(
+                &s,
+                [0.0, 0.0],
+                [self.length, self.width],
+                2.0 * self.base_radius,
+            );
+            sim = Some(s);
+        }
+        let mut s = sim.expect("at least one layer");
+        if let Some(target) = self.target_bulk_density {
+            for attempt in 0..4 {
+                bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface);
+                if bulk >= target * 0.99 {
+                    break;
+                }
+                // Press to the height at which the current mass would have the target density
+                // (plus an overshoot that grows with each attempt), then release.
+                let mass: f64 = s.particles.mass.iter().sum();
+                let goal_h = mass / (target * area) * (1.0 - 0.01 * (attempt + 1) as f64);
+                let lid = s.walls().len() - 1;
+                let z_lid = surface + 2.0 * r_max;
+                let t = s.time();
+                let v = -0.2;
+                s.set_wall_kinematics(
+                    lid,
+                    Some(Box::new(LinearSegment {
+                        t0: t,
+                        offset: Vec3::new(0.0, 0.0, z_lid - height),
+                        velocity: Vec3::new(0.0, 0.0, v),
+                    })),
+                );
+                let press_time = (z_lid - goal_h) / -v;
+                s.run((press_time.max(0.0) / s.dt()).ceil() as u64)?;
+                let t = s.time();
+                let z_now = s.walls()[lid].state().origin.z;
+                s.set_wall_kinematics(
+                    lid,
+                    Some(Box::new(LinearSegment {
+                        t0: t,
+                        offset: Vec3::new(0.0, 0.0, z_now),
+                        velocity: Vec3::zeros(),
+                    })),
+                );
+                s.run((0.05 / s.dt()).ceil() as u64)?;
+                let t = s.time();
+                s.set_wall_kinematics(
+                    lid,
+                    Some(Box::new(LinearSegment {
+                        t0: t,
+                        offset: Vec3::new(0.0, 0.0, z_now),
+                        velocity: Vec3::new(0.0, 0.0, 0.5),
+                    })),
+                );
+                s.run((0.05 / s.dt()).ceil() as u64)?;
+                let t = s.time();
+                s.set_wall_kinematics(
+                    lid,
+                    Some(Box::new(LinearSegment {
+                        t0: t,
+                        offset: Vec3::new(0.0, 0.0, 0.0),
+                        velocity: Vec3::zeros(),
+                    })),
+                );
+                settle(&mut s, self.rest_tolerance, self.max_settle_s)?;
+                surface = surface_height(
+                    &s,
+                    [0.0, 0.0],
+                    [self.length, self.width],
+                    2.0 * self.base_radius,
+                );
+            }
+        }
+        bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface);
+        Ok(SoilBin {
+            length: self.length,
+            width: self.width,
+            periodic: self.periodic,
+            surface,
+            bulk_density: bulk,
+            particles: snapshot(&s),
+        })
+    }
+
+    fn builder(
+        &self,
+        law: ContactLaw,
+        materials: &MaterialTable,
+        domain: Domain,
+        height: f64,
+    ) -> SimulationBuilder {
+        let steel = (materials.len() - 1) as u16;
+        let mut b = SimulationBuilder::new(materials.clone(), law, domain)
+            .time_step(TimeStep::RayleighFraction(0.2))
+            .wall(Wall::plane("floor", Vec3::zeros(), Vec3::z(), steel));
+        if !self.periodic[0] {
+            b = b
+                .wall(Wall::plane("x0", Vec3::zeros(), Vec3::x(), steel))
+                .wall(Wall::plane(
+                    "x1",
+                    Vec3::new(self.length, 0.0, 0.0),
+                    -Vec3::x(),
+                    steel,
+                ));
+        }
+        if !self.periodic[1] {
+            b = b
+                .wall(Wall::plane("y0", Vec3::zeros(), Vec3::y(), steel))
+                .wall(Wall::plane(
+                    "y1",
+                    Vec3::new(0.0, self.width, 0.0),
+                    -Vec3::y(),
+                    steel,
+                ));
+        }
+        // The lid waits above the box until compaction moves it (always the last wall).
+        b.wall(Wall::new(
+            "lid",
+            crate::wall::WallShape::Plane {
+                point: Vec3::new(0.0, 0.0, height),
+                normal: -Vec3::z(),
+            },
+            steel,
+            Some(Box::new(LinearSegment {
+                t0: 0.0,
+                offset: Vec3::zeros(),
+                velocity: Vec3::zeros(),
+            })),
+        ))
+    }
+}
+
+fn snapshot(s: &Simulation) -> Vec<ParticleInit> {
+    let p = &s.particles;
+    (0..p.len())
+        .map(|k| ParticleInit::at_rest(p.id[k], p.pos[k], p.radius[k], p.material[k]))
+        .collect()
+}
+
+impl SoilBin {
+    /// Writes the bin as text: a header of `# key = value` lines, then `id x y z radius material`.
+    pub fn to_text(&self) -> String {
+        let mut s = format!(
+            "# harvester-twin soil bin v1\n# length = {}\n# width = {}\n# periodic_x = {}\n# periodic_y = {}\n# surface = {}\n# bulk_density = {}\n",
+            self.length, self.width, self.periodic[0], self.periodic[1], self.surface, self.bulk_density
+        );
+        for p in &self.particles {
+            s += &format!(
+                "{} {:e} {:e} {:e} {:e} {}\n",
+                p.id, p.pos.x, p.pos.y, p.pos.z, p.radius, p.material
+            );
+        }
+        s
+    }
+
+    /// Reads a bin written by [`SoilBin::to_text`].
+    pub fn from_text(text: &str) -> Result<Self, BinError> {
+        let mut lines = text.lines().enumerate();
+        let err = |line: usize, why: &str| BinError::Parse {
+            line: line + 1,
+            why: why.to_string(),
+        };
+        match lines.next() {
+            Some((_, l)) if l.trim() == "# harvester-twin soil bin v1" => {}
+            _ => return Err(err(0, "not a harvester-twin soil bin (first line must be '# harvester-twin soil bin v1'); regenerate it with `twin bin`")),
+        }
+        let mut meta = std::collections::HashMap::new();
+        let mut particles = Vec::new();
+        for (k, l) in lines {
+            if let Some(rest) = l.strip_prefix('#') {
+                if let Some((a, b)) = rest.split_once('=') {
+                    meta.insert(a.trim().to_string(), b.trim().to_string());
+                }
+                continue;
+            }
+            if l.trim().is_empty() {
+                continue;
+            }
+            let c: Vec<&str> = l.split_whitespace().collect();
+            if c.len() != 6 {
+                return Err(err(k, "expected `id x y z radius material`"));
+            }
+            let f = |s: &str| {
+                s.parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| err(k, &format!("'{s}' is not a finite number")))
+            };
+            let id = c[0].parse::<u64>().map_err(|_| err(k, "bad id"))?;
+            let mat = c[5]
+                .parse::<u16>()
+                .map_err(|_| err(k, "bad material index"))?;
+            let r = f(c[4])?;
+            if r <= 0.0 {
+                return Err(err(k, "radius must be positive"));
+            }
+            particles.push(ParticleInit::at_rest(
+                id,
+                Vec3::new(f(c[1])?, f(c[2])?, f(c[3])?),
+                r,
+                mat,
+            ));
+        }
+        let get = |key: &str| -> Result<String, BinError> {
+            meta.get(key)
+                .cloned()
+                .ok_or_else(|| err(0, &format!("header lacks '{key}'")))
+        };
+        let num = |key: &str| -> Result<f64, BinError> {
+            get(key)?
+                .parse::<f64>()
+                .map_err(|_| err(0, &format!("header '{key}' is not a number")))
+        };
+        let flag = |key: &str| -> Result<bool, BinError> {
+            get(key)?
+                .parse::<bool>()
+                .map_err(|_| err(0, &format!("header '{key}' is not true/false")))
+        };
+        if particles.is_empty() {
+            return Err(err(0, "no particles"));
+        }
+        Ok(Self {
+            length: num("length")?,
+            width: num("width")?,
+            periodic: [flag("periodic_x")?, flag("periodic_y")?],
+            surface: num("surface")?,
+            bulk_density: num("bulk_density")?,
+            particles,
+        })
+    }
+}
