@@ -10,6 +10,7 @@
 
 pub mod bench_case;
 pub mod contact;
+pub mod crop;
 pub mod domain;
 pub mod export;
 pub mod input;

@@ -1,1 +1,24 @@
-//! placeholder
+//! The harvester-twin wire contract in one place.
+//!
+//! - [`ros`]: ROS 2 messages as Rust types — the project's own `harvester_msgs` package (whose
+//!   `.msg` files, `package.xml` and `CMakeLists.txt` live beside this crate, buildable with
+//!   colcon) and the standard types the node uses — with CDR encoding ([`to_cdr`],
+//!   [`from_cdr`]), the [`RosMessage`] trait (type names, definitions, fields), a `.msg` parser
+//!   ([`ros::msg_def`]) and rosbag2/MCAP `ros2msg` schemas ([`ros2msg_schema`]).
+//! - CAN frames and the DBC follow in a later module.
+//!
+//! The per-package modules are re-exported at the crate root, so the types read like their ROS
+//! names: `msgs::geometry_msgs::WrenchStamped`, `msgs::harvester_msgs::PlcStatus`.
+
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod ros;
+
+pub use error::MsgError;
+pub use ros::cdr::{from_cdr, to_cdr};
+pub use ros::schema::ros2msg_schema;
+pub use ros::{
+    builtin_interfaces, diagnostic_msgs, geometry_msgs, harvester_msgs, rosgraph_msgs, std_msgs,
+    RosMessage,
+};
