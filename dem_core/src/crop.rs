@@ -171,19 +171,37 @@ impl PlantSpec {
     }
 }
 
-/// Plants on the field grid: `spacing[0]` along x (829 mm in the field), `spacing[1]` along y
-/// (425 mm), filling the area [0, length] × [0, width] from half a spacing in, tuber centres at
-/// `tuber_z`; each plant turned by a deterministic pseudo-random yaw from `seed`.
+/// Where plants go: a grid over [0, length] × [0, width], `spacing[0]` along x (829 mm in
+/// the field) and `spacing[1]` along y (425 mm), from half a spacing in, tuber centres at
+/// `tuber_z`; each plant is turned by a deterministic pseudo-random yaw from `seed`.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct PlantGrid {
+    /// Area length along x, m.
+    pub length: f64,
+    /// Area width along y, m.
+    pub width: f64,
+    /// Plant spacing along x and y, m.
+    pub spacing: [f64; 2],
+    /// Height of the tuber centres, m.
+    pub tuber_z: f64,
+    /// Yaw seed.
+    pub seed: u64,
+}
+
+/// Builds every plant of the grid, ids from `first_id`.
 pub fn plant_grid(
     spec: &PlantSpec,
-    length: f64,
-    width: f64,
-    spacing: [f64; 2],
-    tuber_z: f64,
+    grid: &PlantGrid,
     mats: CropMaterials,
-    seed: u64,
     first_id: u64,
 ) -> Vec<Plant> {
+    let PlantGrid {
+        length,
+        width,
+        spacing,
+        tuber_z,
+        seed,
+    } = *grid;
     let nx = ((length / spacing[0]).floor() as usize).max(1);
     let ny = ((width / spacing[1]).floor() as usize).max(1);
     let mut plants = Vec::new();

@@ -219,7 +219,7 @@ impl CylinderLift {
         let rc = self.cylinder_radius;
         let h = self.cylinder_height;
         let (_, r_max) = self.radius.bounds();
-        let half = 0.7071 * (rc - r_max);
+        let half = std::f64::consts::FRAC_1_SQRT_2 * (rc - r_max);
         let fill = random_box(
             Vec3::new(-half, -half, 0.0),
             Vec3::new(half, half, h),
