@@ -284,16 +284,14 @@ mod tests {
 
     #[test]
     fn grid_places_plants_at_the_field_spacing() {
-        let plants = plant_grid(
-            &PlantSpec::default(),
-            2.5,
-            2.5,
-            [0.829, 0.425],
-            -0.15,
-            M,
-            1,
-            0,
-        );
+        let grid = PlantGrid {
+            length: 2.5,
+            width: 2.5,
+            spacing: [0.829, 0.425],
+            tuber_z: -0.15,
+            seed: 1,
+        };
+        let plants = plant_grid(&PlantSpec::default(), &grid, M, 0);
         assert_eq!(plants.len(), 3 * 5);
         let c: Vec<Vec3> = plants.iter().map(|p| p.particles[1].pos).collect();
         assert!((c[5].x - c[0].x - 0.829).abs() < 1e-9);
