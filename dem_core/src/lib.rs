@@ -26,6 +26,7 @@ pub mod shapes;
 pub mod simulation;
 pub mod soil_bin;
 pub mod timestep;
+pub mod vibration;
 pub mod wall;
 
 pub use nalgebra;
