@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The whole test suite: every crate's unit, integration and doc tests (physics compiled
+# optimised, see [profile.test] in Cargo.toml), then one summary line over all test binaries.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+cargo test --workspace --locked "$@" 2>&1 | tee "$log"
+status=${PIPESTATUS[0]}
+passed=$(grep -Eo 'test result: [A-Za-z]+\. [0-9]+ passed' "$log" | awk '{s+=$4} END {print s+0}')
+failed=$(grep -Eo '[0-9]+ failed' "$log" | awk '{s+=$1} END {print s+0}')
+echo
+echo "harvester-twin: ${passed} passed, ${failed} failed"
+exit "$status"
