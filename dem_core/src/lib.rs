@@ -21,6 +21,7 @@ pub mod neighbor;
 pub mod packing;
 pub mod particles;
 pub mod repose;
+pub mod rsm;
 pub mod scene;
 pub mod shapes;
 pub mod simulation;
