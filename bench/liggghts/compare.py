@@ -20,6 +20,7 @@ DT = 3.2e-5
 PERIOD = 0.1          # blade oscillation period, s
 WINDOW = 50           # steps per averaged force sample
 T0, T1 = 0.2, 0.4     # physics comparison interval, s
+CLEAN = 0.10          # a timing run is "clean" if others used < 10 % of all CPU time meanwhile
 
 LOOP_RE = re.compile(r"^Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 SPLIT_RE = re.compile(r"^(Pair|Neigh|Comm|Outpt|Modify|Other)\s+time \(%\) = ([0-9.eE+-]+) \(([0-9.eE+-]+)\)")
@@ -91,12 +92,14 @@ def collect_timing(outdir):
         runs.setdefault((case, rolling, np_), []).append(d)
     out = {}
     for k, ds in runs.items():
-        pss = [d["pss"] for d in ds]
+        # "clean" runs: other processes used < CLEAN of the machine's CPU time meanwhile
+        clean = [d for d in ds if d.get("foreign_cpu") is not None and d["foreign_cpu"] < CLEAN]
+        use = clean or ds
+        pss = [d["pss"] for d in use]
         med = statistics.median(pss)
-        rep = min(ds, key=lambda d: abs(d["pss"] - med))
-        fc = [d["foreign_cpu"] for d in ds if d.get("foreign_cpu") is not None]
-        out[k] = dict(rep, pss=med, pss_all=pss, pss_best=max(pss),
-                      foreign_cpu_max=max(fc) if fc else None)
+        rep = min(use, key=lambda d: abs(d["pss"] - med))
+        out[k] = dict(rep, pss=med, pss_best=max(d["pss"] for d in ds), n_used=len(use),
+                      n_clean=len(clean), all_runs=[(d["pss"], d.get("foreign_cpu")) for d in ds])
     return out
 
 
@@ -176,26 +179,27 @@ def main():
     if not timing:
         raise SystemExit("no LIGGGHTS timing logs in %s" % a.outdir)
 
-    print("\nLIGGGHTS 3.8.0 timing (stepping loop only, median of repeats)")
-    print("%-4s %-6s %5s %7s %6s %9s %11s %8s %7s  %s" % (
-        "case", "roll", "ranks", "atoms", "steps", "loop_s", "p-steps/s", "rebuilds",
+    print("\nLIGGGHTS 3.8.0 timing (stepping loop only; median of the clean repeats, i.e. others"
+          " used < %d%% of the CPUs meanwhile, or of all repeats if none was clean: '*')"
+          % (100 * CLEAN))
+    print("%-4s %-6s %5s %7s %6s %9s %12s %11s %8s %7s  %s" % (
+        "case", "roll", "ranks", "atoms", "steps", "loop_s", "p-steps/s", "best", "rebuilds",
         "nb/atom", "split % pair/neigh/comm/other"))
     for k in sorted(timing):
         d = timing[k]
         s = d["split"]
-        print("%-4s %-6s %5d %7d %6d %9.2f %11.3e %8s %7.2f  %s" % (
+        print("%-4s %-6s %5d %7d %6d %9.2f %11.3e%1s %11.3e %8s %7.2f  %s" % (
             k[0], k[1], k[2], d["atoms"], d["steps"], d["loop_s"], d["pss"],
+            "" if d["n_clean"] else "*", d["pss_best"],
             d.get("rebuilds", "?"), d.get("neighs_per_atom", float("nan")),
             "/".join("%.1f" % s.get(x, float("nan")) for x in ("Pair", "Neigh", "Comm", "Other"))))
-        if len(d["pss_all"]) > 1 or d.get("foreign_cpu_max"):
-            print("%16s repeats: %s   best %.3e   max CPU share used by others %s" % (
-                "", " ".join("%.3e" % p for p in d["pss_all"]), d["pss_best"],
-                fmt(d.get("foreign_cpu_max") and 100 * d["foreign_cpu_max"], "%.0f%%")))
-    busy = [k for k, d in timing.items() if (d.get("foreign_cpu_max") or 0) > 0.10]
-    if busy:
-        print("WARNING: other processes used > 10%% of the CPUs during %d of the %d timing "
-              "groups: those LIGGGHTS figures are low (rerun on an idle machine)."
-              % (len(busy), len(timing)))
+        print("%17s runs (p-steps/s, others' CPU share): %s" % ("", ", ".join(
+            "%.2e (%s)" % (p, fmt(f and 100 * f, "%.0f%%")) for p, f in d["all_runs"])))
+    bad = [k for k, d in timing.items() if not d["n_clean"]]
+    if bad:
+        print("WARNING: no clean run for %d of the %d groups (*): those figures are low; rerun"
+              " on an idle machine (WAIT_IDLE=600 REP_OFFSET=n run.sh adds repeats)."
+              % (len(bad), len(timing)))
     for k in sorted(timing):
         if k[0] == "B" and "atoms_after_delete" in timing[k]:
             print("case B particles after deleting those within 6 mm of the blade: %d (deleted %d)"
@@ -224,9 +228,8 @@ def main():
     summary = {
         "timing": [dict(case=k[0], rolling=k[1], ranks=k[2], particles=v["atoms"],
                         steps=v["steps"], loop_s=v["loop_s"], particle_steps_per_s=v["pss"],
-                        particle_steps_per_s_all=v["pss_all"],
-                        particle_steps_per_s_best=v["pss_best"],
-                        foreign_cpu_share_max=v.get("foreign_cpu_max"),
+                        particle_steps_per_s_best=v["pss_best"], clean_runs=v["n_clean"],
+                        runs_pss_foreign_cpu=v["all_runs"],
                         rebuilds=v.get("rebuilds"),
                         neighs_per_atom=v.get("neighs_per_atom"), split_pct=v["split"],
                         maxrss_bytes_per_rank=v.get("maxrss_bytes"),
@@ -243,14 +246,16 @@ def main():
     if not dem:
         raise SystemExit("no JSON records in %s" % a.dem_json)
 
-    print("\ndem_core vs LIGGGHTS, particle-steps/s (threads == MPI ranks)")
-    print("%-4s %-6s %7s %11s %11s %8s %8s %12s %12s" % (
-        "case", "roll", "threads", "dem_core", "LIGGGHTS", "ratio", "dem_N", "dem_rss_B/p",
-        "lig_rss_B/p"))
+    # scaling runs of `twin bench --scaling` carry "replicate" != [1, 1]: listed apart
+    base = [r for r in dem if "particle_steps_per_s" in r and r.get("replicate") in (None, [1, 1])]
+    scal = [r for r in dem if "particle_steps_per_s" in r and r.get("replicate") not in (None, [1, 1])]
+
+    print("\ndem_core vs LIGGGHTS, particle-steps/s (threads == MPI ranks); ratio = dem_core/LIGGGHTS")
+    print("%-4s %-6s %7s %11s %12s %7s %7s %9s %9s %11s %11s" % (
+        "case", "roll", "threads", "dem_core", "LIGGGHTS", "ratio", "N",
+        "rebuilds", "pairs/p", "dem_rss B/p", "lig_rss B/p"))
     seen = set()
-    for r in dem:
-        if "particle_steps_per_s" not in r:
-            continue
+    for r in base:
         k = (str(r.get("case")), str(r.get("rolling")), int(r.get("threads", 0)))
         seen.add(k)
         lig = timing.get(k)
@@ -259,35 +264,59 @@ def main():
         lrss = None
         if lig and lig.get("maxrss_bytes") and k[2] == 1:
             lrss = lig["maxrss_bytes"] / lig["atoms"]
-        print("%-4s %-6s %7d %11.3e %11s %8s %8s %12s %12s" % (
-            k[0], k[1], k[2], r["particle_steps_per_s"], fmt(lp, "%.3e"), fmt(ratio, "%.2f"),
-            r.get("particles", "?"), fmt(r.get("peak_rss_bytes_per_particle"), "%.0f"),
-            fmt(lrss, "%.0f")))
+        reb = "%s/%s" % (r.get("rebuilds", "?"), lig.get("rebuilds", "?") if lig else "?")
+        prs = "%s/%s" % (fmt(r.get("pairs_per_particle"), "%.2f"),
+                         fmt(lig.get("neighs_per_atom") if lig else None, "%.2f"))
+        print("%-4s %-6s %7d %11.3e %11s%1s %7s %7s %9s %9s %11s %11s" % (
+            k[0], k[1], k[2], r["particle_steps_per_s"], fmt(lp, "%.3e"),
+            "*" if lig and not lig["n_clean"] else "", fmt(ratio, "%.2f"),
+            r.get("particles", "?"), reb, prs,
+            fmt(r.get("peak_rss_bytes_per_particle"), "%.0f"), fmt(lrss, "%.0f")))
         if lig and r.get("particles") not in (None, lig["atoms"]):
             print("     note: particle counts differ (dem_core %s, LIGGGHTS %d)"
                   % (r.get("particles"), lig["atoms"]))
     for k in sorted(set(timing) - seen):
-        print("%-4s %-6s %7d %11s %11.3e %8s   (no dem_core record)"
-              % (k[0], k[1], k[2], "n/a", timing[k]["pss"], "n/a"))
-    print("(lig_rss: peak RSS of the 1-rank LIGGGHTS process incl. MPI runtime / particles)")
+        print("%-4s %-6s %7d %11s %11.3e%1s %7s   (no dem_core record)"
+              % (k[0], k[1], k[2], "n/a", timing[k]["pss"],
+                 "" if timing[k]["n_clean"] else "*", "n/a"))
+    print("(rebuilds, pairs/p: dem_core/LIGGGHTS; LIGGGHTS pairs = 'Ave neighs/atom', half list."
+          " lig_rss: peak RSS of the 1-rank LIGGGHTS process incl. MPI runtime, per particle."
+          " *: no clean LIGGGHTS run)")
+    if scal:
+        print("\ndem_core scaling runs (replicated bed)")
+        for r in scal:
+            print("  %s %s threads %s replicate %s: N %s, %.3e particle-steps/s, %s ns/particle-step"
+                  % (r.get("case"), r.get("rolling"), r.get("threads"), r.get("replicate"),
+                     r.get("particles"), r["particle_steps_per_s"],
+                     fmt(r.get("ns_per_particle_step"), "%.1f")))
 
-    frec = [r for r in dem if r.get("case") == "B" and
-            (r.get("mean_fx_n") is not None or r.get("mean_fz_n") is not None)]
+    # case-B force statistics: identical on every case-B line of one rolling model
+    frec = {}
+    for r in base:
+        if r.get("case") == "B" and (r.get("mean_fx_n") is not None or r.get("mean_fz_n") is not None):
+            frec.setdefault(str(r.get("rolling")), r)
     if frec:
-        print("\nCase B blade force, mean over t = %.1f-%.1f s (N)" % (T0, T1))
-        print("%-6s %7s %10s %10s %7s %10s %10s %7s" % (
-            "roll", "threads", "dem Fx", "LIG Fx", "ratio", "dem Fz", "LIG Fz", "ratio"))
-        for r in frec:
-            st = forces.get(str(r.get("rolling")), {})
+        print("\nCase B blade force, mean over t = %.1f-%.1f s (N); ratio = dem_core/LIGGGHTS"
+              % (T0, T1))
+        print("%-6s %10s %10s %7s %10s %10s %7s" % (
+            "roll", "dem Fx", "LIG Fx", "ratio", "dem Fz", "LIG Fz", "ratio"))
+        for rolling, r in sorted(frec.items()):
+            st = forces.get(rolling, {})
             lfx, lfz = st.get("mean_fx"), st.get("mean_fz")
             dfx, dfz = r.get("mean_fx_n"), r.get("mean_fz_n")
             rx = dfx / lfx if (dfx is not None and lfx) else None
             rz = dfz / lfz if (dfz is not None and lfz) else None
-            print("%-6s %7s %10s %10s %7s %10s %10s %7s" % (
-                r.get("rolling"), r.get("threads"), fmt(dfx, "%.2f"), fmt(lfx, "%.2f"),
-                fmt(rx, "%.2f"), fmt(dfz, "%.2f"), fmt(lfz, "%.2f"), fmt(rz, "%.2f")))
-        print("(LIGGGHTS from one 12,500-step run at 2 ranks; chaotic: compare over seeds)")
-
+            print("%-6s %10s %10s %7s %10s %10s %7s" % (
+                rolling, fmt(dfx, "%.2f"), fmt(lfx, "%.2f"), fmt(rx, "%.2f"),
+                fmt(dfz, "%.2f"), fmt(lfz, "%.2f"), fmt(rz, "%.2f")))
+            if r.get("fx_per_0_1s_window_n") or st.get("fx_per_0p1s"):
+                print("  Fx per 0.1 s window  dem_core: %s" % fmtl(r.get("fx_per_0_1s_window_n") or []))
+                print("                       LIGGGHTS: %s" % fmtl(st.get("fx_per_0p1s") or []))
+            if r.get("fx_by_phase_n") or st.get("fx_by_phase"):
+                print("  Fx by phase (10 bins) dem_core: %s" % fmtl(r.get("fx_by_phase_n") or [], "%.0f"))
+                print("                        LIGGGHTS: %s" % fmtl(st.get("fx_by_phase") or [], "%.0f"))
+        print("(LIGGGHTS: one 12,500-step run at 2 ranks; one chaotic realisation each:"
+              " compare statistics over seeds, not single samples)")
 
 if __name__ == "__main__":
     main()

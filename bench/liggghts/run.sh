@@ -5,7 +5,8 @@
 # Env: OUT (output dir, default bench/liggghts/out), REPEATS (default 1; the median is used),
 #      RANKS (default "1 2"), STEPS (default 5000), LONG_STEPS (default 12500; 0 skips it),
 #      CASES (default "A B"), ROLLINGS (default "epsd2 cdt"), LONG_CDT=1 (also run B/cdt long),
-#      WAIT_IDLE (s, default 0: before each run wait up to this long for an idle machine).
+#      WAIT_IDLE (s, default 0: before each run wait up to this long for an idle machine),
+#      REP_OFFSET (default 0; k>0 keeps the repeats already in $OUT and adds rep k+1...).
 set -euo pipefail
 
 HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -27,7 +28,7 @@ while [ $# -gt 0 ]; do
     --dem-json) DEM_JSON=$(realpath "$2"); shift ;;
     --reuse-liggghts) REUSE=1 ;;          # only re-parse logs already in $OUT
     --repeats) REPEATS=$2; shift ;;
-    -h|--help) sed -n 2,9p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,10p "$0"; exit 0 ;;
     *) echo "unknown argument: $1" >&2; exit 2 ;;
   esac
   shift
@@ -82,13 +83,16 @@ if [ "$REUSE" = 0 ]; then
     grep -m1 "^Loop time" "$OUT/log.$tag" >&2
   }
 
-  rm -f "$OUT"/log.*_rep* "$OUT"/screen.*_rep* "$OUT"/force.*_rep* "$OUT"/time.*_rep* "$OUT"/stat.*_rep*
+  REP_OFFSET=${REP_OFFSET:-0}   # >0: keep earlier repeats, number the new ones from here + 1
+  if [ "$REP_OFFSET" = 0 ]; then
+    rm -f "$OUT"/log.*_rep* "$OUT"/screen.*_rep* "$OUT"/force.*_rep* "$OUT"/time.*_rep* "$OUT"/stat.*_rep*
+  fi
   if [ "$LONG_STEPS" -gt 0 ]; then rm -f "$OUT"/*.long_*; fi
   # (b) timing runs
   for c in $CASES; do
     for r in $ROLLINGS; do
       for np in $RANKS; do
-        for rep in $(seq 1 "$REPEATS"); do
+        for rep in $(seq $((REP_OFFSET + 1)) $((REP_OFFSET + REPEATS))); do
           run_lig "$c" "$r" "$np" "$STEPS" "${c}_${r}_np${np}_rep${rep}"
         done
       done

@@ -217,9 +217,17 @@ impl CylinderLift {
         pairs: &[PairEntry],
     ) -> Result<LiftResult, LiftError> {
         let rc = self.cylinder_radius;
-        let h = self.cylinder_height;
-        let (_, r_max) = self.radius.bounds();
+        let (r_min, r_max) = self.radius.bounds();
         let half = std::f64::consts::FRAC_1_SQRT_2 * (rc - r_max);
+        // Random insertion needs room (solid fraction ≲ 0.2): a taller tube if necessary.
+        let mean_r3 = (r_max.powi(4) - r_min.powi(4)) / (4.0 * (r_max - r_min).max(1e-300));
+        let mean_r3 = if r_max > r_min {
+            mean_r3
+        } else {
+            r_max.powi(3)
+        };
+        let solid = self.particles as f64 * 4.0 / 3.0 * std::f64::consts::PI * mean_r3;
+        let h = self.cylinder_height.max(solid / (0.2 * 4.0 * half * half));
         let fill = random_box(
             Vec3::new(-half, -half, 0.0),
             Vec3::new(half, half, h),

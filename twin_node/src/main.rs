@@ -4,6 +4,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod calibrate;
 mod scene_run;
 
 /// The harvester-twin digital twin of a vibrating root-tuber digging shovel.
@@ -23,6 +24,8 @@ enum Command {
     Sim(scene_run::SimArgs),
     /// Benchmarks of `bench-case.md`: particle-steps per second, memory, case-B blade force.
     Bench(bench::BenchArgs),
+    /// Calibrate soil contact parameters against a target angle of repose (response surface).
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 fn main() -> Result<()> {
@@ -34,5 +37,6 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Sim(a) => scene_run::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Calibrate(a) => calibrate::run(a),
     }
 }

@@ -83,7 +83,7 @@ impl ConstantTorqueRolling {
     }
 }
 
-/// Spring torque ΔM = k_r ω_rel,t dt with k_r = S_t R*², capped at μ_r R* |F_n|; no dashpot
+/// Spring torque ΔM = k_r ω_rel,t dt with k_r = S_t R*² (S_t as the tangential part's), capped at μ_r R* |F_n|; no dashpot
 /// (LIGGGHTS `epsd2`).
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -100,7 +100,7 @@ impl ElasticPlasticRolling {
         h: &mut ContactHistory,
         dt: f64,
     ) -> Vector3<f64> {
-        let st = 8.0 * p.shear_eff * n.contact_radius;
+        let st = n.shear_stiffness(p);
         let kr = st * k.r_eff * k.r_eff;
         let w = tangential_part(k.omega_rel, k.normal);
         let mut m = tangential_part(h.rolling, k.normal) + w * (kr * dt);

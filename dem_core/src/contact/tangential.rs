@@ -52,8 +52,10 @@ pub enum TangentialForm {
     Total,
 }
 
-/// Mindlin no-slip spring: S_t = 8 G* √(R* δ), damping γ_t = −2 √(5/6) β √(S_t m*), Coulomb
-/// limit μ F_n. While sliding the damping is off and the spring sits on the limit.
+/// Mindlin no-slip spring: S_t = 8 G* a (a = √(R* δ) for Hertz, the JKR radius for JKR) unless
+/// the normal part imposes S_t (hysteretic `stiffness_factor`), damping
+/// γ_t = −2 √(5/6) β √(S_t m*), Coulomb limit μ × the normal part's load. While sliding the
+/// damping is off and the spring sits on the limit.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct MindlinTangential {
@@ -73,7 +75,7 @@ impl MindlinTangential {
         h: &mut ContactHistory,
         dt: f64,
     ) -> Vector3<f64> {
-        let st = 8.0 * p.shear_eff * n.contact_radius;
+        let st = n.shear_stiffness(p);
         let gamma = -2.0 * (5.0f64 / 6.0).sqrt() * p.beta * (st * k.m_eff).sqrt();
         let limit = p.friction * n.load;
         match self.form {

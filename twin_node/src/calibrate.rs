@@ -1,0 +1,500 @@
+//! `twin calibrate`: the field study's calibration workflow. An angle-of-repose rig
+//! (hollow-cylinder lift) runs over an experimental design of contact parameters, a quadratic
+//! response surface is fitted with ANOVA, and the parameters that reach the target angle are
+//! found, checked by one more rig run, and written as a material set with a report.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use dem_core::material::{PairCoefficients, PairEntry};
+use dem_core::repose::{CylinderLift, LiftResult};
+use dem_core::rsm::{self, Design, Factor, Goal, Model, OptimalOptions, OptimizeOptions};
+use dem_core::soils::MaterialSet;
+use indicatif::{ProgressBar, ProgressStyle};
+use plotters::prelude::*;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+enum DesignKind {
+    BoxBehnken,
+    IOptimal,
+    DOptimal,
+    FaceCentred,
+}
+
+/// Options of `twin calibrate`.
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// Soil material set to calibrate (sandy-loam; clay once its cohesive parts exist).
+    #[arg(long, default_value = "sandy-loam")]
+    soil: String,
+    /// Experimental design (the study: I-optimal for sandy loam, Box–Behnken for clay).
+    #[arg(long, value_enum, default_value_t = DesignKind::BoxBehnken)]
+    design: DesignKind,
+    /// A factor as NAME=LOW:HIGH (repeat). Names: friction, rolling_friction, restitution,
+    /// wall_friction (soil–steel μ).
+    #[arg(long = "factor", value_parser = parse_factor)]
+    factors: Vec<(String, f64, f64)>,
+    /// Target angle of repose, degrees (the study measured 29.85°).
+    #[arg(long, default_value_t = 29.85)]
+    target: f64,
+    /// Centre points added to Box–Behnken and face-centred designs.
+    #[arg(long, default_value_t = 3)]
+    centre_points: usize,
+    /// Runs of an optimal design (default: model terms + 5).
+    #[arg(long)]
+    runs: Option<usize>,
+    /// Particles in the rig.
+    #[arg(long, default_value_t = 700)]
+    particles: usize,
+    /// Base particle radius, m (radii 0.5–1.5 of it).
+    #[arg(long, default_value_t = 0.003)]
+    base_radius: f64,
+    /// Tube radius, m.
+    #[arg(long, default_value_t = 0.03)]
+    tube_radius: f64,
+    /// Lift speed, m/s.
+    #[arg(long, default_value_t = 0.05)]
+    lift_speed: f64,
+    /// Random seed of the fills and of optimal designs.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output directory (default `out/calibrate-<soil>`).
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn parse_factor(s: &str) -> Result<(String, f64, f64), String> {
+    let (name, range) = s.split_once('=').ok_or_else(|| {
+        format!("factor '{s}' must look like NAME=LOW:HIGH, e.g. friction=0.3:0.6")
+    })?;
+    let (lo, hi) = range
+        .split_once(':')
+        .ok_or_else(|| format!("factor '{s}': range must be LOW:HIGH"))?;
+    let lo: f64 = lo
+        .trim()
+        .parse()
+        .map_err(|_| format!("factor '{s}': '{lo}' is not a number"))?;
+    let hi: f64 = hi
+        .trim()
+        .parse()
+        .map_err(|_| format!("factor '{s}': '{hi}' is not a number"))?;
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return Err(format!("factor '{s}': need finite LOW < HIGH"));
+    }
+    Ok((name.trim().to_string(), lo, hi))
+}
+
+/// Sets one named parameter in the material set.
+fn apply(set: &mut MaterialSet, name: &str, value: f64) -> Result<()> {
+    let mut pair = |a: &str, b: &str, f: &dyn Fn(&mut PairCoefficients)| -> Result<()> {
+        let entry = set.pairs.iter_mut().find(|e| {
+            (e.materials[0] == a && e.materials[1] == b)
+                || (e.materials[0] == b && e.materials[1] == a)
+        });
+        match entry {
+            Some(e) => f(&mut e.coefficients),
+            None => bail!("material set '{}' has no {a}–{b} pair entry", set.name),
+        }
+        Ok(())
+    };
+    match name {
+        "friction" => pair("soil", "soil", &|c| c.friction = value),
+        "rolling_friction" => pair("soil", "soil", &|c| c.rolling_friction = value),
+        "restitution" => pair("soil", "soil", &|c| c.restitution = value),
+        "wall_friction" => pair("soil", "steel", &|c| c.friction = value),
+        _ => bail!(
+            "unknown factor '{name}': use friction, rolling_friction, restitution or wall_friction"
+        ),
+    }
+}
+
+#[derive(Serialize)]
+struct RunRecord {
+    run: usize,
+    natural: Vec<f64>,
+    angle_deg: f64,
+    spread_deg: f64,
+    height_m: f64,
+}
+
+/// Entry point of `twin calibrate`.
+pub fn run(a: CalibrateArgs) -> Result<()> {
+    let base = MaterialSet::builtin(&a.soil)?;
+    let factors_spec = if a.factors.is_empty() {
+        vec![
+            ("friction".to_string(), 0.3, 0.6),
+            ("rolling_friction".to_string(), 0.05, 0.3),
+            ("wall_friction".to_string(), 0.3, 0.6),
+        ]
+    } else {
+        a.factors.clone()
+    };
+    for (n, lo, _) in &factors_spec {
+        apply(&mut base.clone(), n, *lo)?;
+    }
+    let factors: Vec<Factor> = factors_spec
+        .iter()
+        .map(|(n, lo, hi)| Factor::new(n, *lo, *hi))
+        .collect::<rsm::Result<_>>()?;
+    let k = factors.len();
+    let model = Model::quadratic(k)?;
+    let design = match a.design {
+        DesignKind::BoxBehnken => Design::box_behnken(factors.clone(), a.centre_points)?,
+        DesignKind::FaceCentred => Design::face_centred_ccd(factors.clone(), a.centre_points)?,
+        DesignKind::IOptimal | DesignKind::DOptimal => {
+            let opts = OptimalOptions {
+                criterion: if a.design == DesignKind::IOptimal {
+                    rsm::Criterion::I
+                } else {
+                    rsm::Criterion::D
+                },
+                seed: a.seed,
+                ..OptimalOptions::default()
+            };
+            Design::optimal(
+                factors.clone(),
+                &model,
+                a.runs.unwrap_or(model.n_terms() + 5),
+                &opts,
+            )?
+            .design
+        }
+    };
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(format!("calibrate-{}", a.soil)));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let rig = CylinderLift {
+        cylinder_radius: a.tube_radius,
+        cylinder_height: 4.0 * a.tube_radius,
+        lift_speed: a.lift_speed,
+        particles: a.particles,
+        radius: dem_core::packing::RadiusDistribution::Scaled {
+            base: a.base_radius,
+            scale: [0.5, 1.5],
+        },
+        seed: a.seed,
+        ..CylinderLift::default()
+    };
+    let runs = design.natural_runs();
+    tracing::info!(
+        "{} runs of the cylinder-lift rig ({} particles each) over {k} factors",
+        runs.len(),
+        a.particles
+    );
+    let bar = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(runs.len() as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} rig runs, eta {eta}")
+            .expect("static template"),
+    );
+    let t0 = std::time::Instant::now();
+    let results: Vec<Result<LiftResult>> = runs
+        .par_iter()
+        .map(|x| {
+            let r = run_rig(&base, &factors_spec, x, &rig);
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut records = Vec::new();
+    for (i, (x, r)) in runs.iter().zip(results).enumerate() {
+        let r = r.with_context(|| format!("rig run {} at {x:?}", i + 1))?;
+        records.push(RunRecord {
+            run: i + 1,
+            natural: x.clone(),
+            angle_deg: r.angle.angle_deg,
+            spread_deg: r.angle.spread_deg,
+            height_m: r.angle.height_m,
+        });
+    }
+    let rig_time = t0.elapsed().as_secs_f64();
+    let y: Vec<f64> = records.iter().map(|r| r.angle_deg).collect();
+    let fit = rsm::fit(&design, &model, &y)?;
+    let optimum = fit
+        .surface
+        .optimize(Goal::Target(a.target), &OptimizeOptions::default())?;
+    let check = run_rig(&base, &factors_spec, &optimum.natural, &rig)?;
+    let mut calibrated = base.clone();
+    for ((n, _, _), v) in factors_spec.iter().zip(&optimum.natural) {
+        apply(&mut calibrated, n, *v)?;
+    }
+    calibrated.name = format!("{}-calibrated", base.name);
+    std::fs::write(out.join("calibrated_material.toml"), format!("# Calibrated by `twin calibrate` toward an angle of repose of {:.2}°; rig check gave {:.2}°.\n{}", a.target, check.angle.angle_deg, calibrated.to_toml()))?;
+    let mut csv = csv::Writer::from_path(out.join("design.csv"))?;
+    let mut header: Vec<String> = vec!["run".into()];
+    header.extend(factors_spec.iter().map(|f| f.0.clone()));
+    header.extend(["angle_deg".into(), "spread_deg".into(), "height_m".into()]);
+    csv.write_record(&header)?;
+    for r in &records {
+        let mut row = vec![r.run.to_string()];
+        row.extend(r.natural.iter().map(|v| format!("{v:.6}")));
+        row.extend([
+            format!("{:.4}", r.angle_deg),
+            format!("{:.4}", r.spread_deg),
+            format!("{:.5}", r.height_m),
+        ]);
+        csv.write_record(&row)?;
+    }
+    csv.flush()?;
+    let svg = out.join("response_surface.svg");
+    if k >= 2 {
+        plot_surface(
+            &fit.surface,
+            &optimum.natural,
+            &factors_spec,
+            a.target,
+            &svg,
+        )?;
+    }
+    let report = report(
+        &a,
+        &factors_spec,
+        &design,
+        &records,
+        &fit,
+        &optimum,
+        &check,
+        rig_time,
+        k >= 2,
+    );
+    std::fs::write(out.join("report.md"), &report)?;
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&serde_json::json!({
+            "soil": a.soil, "design": a.design, "target_deg": a.target, "runs": records,
+            "r_squared": fit.stats.r_squared, "adj_r_squared": fit.stats.adj_r_squared, "pred_r_squared": fit.stats.pred_r_squared,
+            "optimum": factors_spec.iter().map(|f| f.0.clone()).zip(optimum.natural.iter().copied()).collect::<Vec<_>>(),
+            "predicted_deg": optimum.prediction, "check_deg": check.angle.angle_deg, "check_spread_deg": check.angle.spread_deg,
+            "rig_seconds": rig_time,
+        }))? + "\n",
+    )?;
+    println!(
+        "calibrated {}: {} rig runs in {rig_time:.0} s; R² {:.3}, predicted R² {}",
+        a.soil,
+        records.len(),
+        fit.stats.r_squared.unwrap_or(f64::NAN),
+        fit.stats
+            .pred_r_squared
+            .map_or("n/a".into(), |v| format!("{v:.3}"))
+    );
+    for ((n, _, _), v) in factors_spec.iter().zip(&optimum.natural) {
+        println!("  {n} = {v:.4}");
+    }
+    println!(
+        "  predicted angle {:.2}°, rig check {:.2}° ± {:.2}° (target {:.2}°)",
+        optimum.prediction, check.angle.angle_deg, check.angle.spread_deg, a.target
+    );
+    println!("report: {}", out.join("report.md").display());
+    Ok(())
+}
+
+fn run_rig(
+    base: &MaterialSet,
+    spec: &[(String, f64, f64)],
+    x: &[f64],
+    rig: &CylinderLift,
+) -> Result<LiftResult> {
+    let mut set = base.clone();
+    for ((n, _, _), v) in spec.iter().zip(x) {
+        apply(&mut set, n, *v)?;
+    }
+    let soil = set.materials[set.index("soil").context("material set has no 'soil'")?].clone();
+    let steel = set.materials[set.index("steel").context("material set has no 'steel'")?].clone();
+    let pairs: Vec<PairEntry> = set
+        .pairs
+        .iter()
+        .filter(|p| p.materials.iter().all(|m| m == "soil" || m == "steel"))
+        .cloned()
+        .collect();
+    Ok(rig.run(set.contact, soil, steel, &pairs)?)
+}
+
+fn plot_surface(
+    surface: &rsm::ResponseSurface,
+    held: &[f64],
+    spec: &[(String, f64, f64)],
+    target: f64,
+    path: &std::path::Path,
+) -> Result<()> {
+    let g = surface.surface_grid(0, 1, Some(held), 41, 41)?;
+    let (zmin, zmax) =
+        g.z.iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), z| {
+                (a.min(*z), b.max(*z))
+            });
+    let root = SVGBackend::new(path, (720, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "Angle of repose (°), other factors at the optimum; target {target:.2}° (black)"
+            ),
+            ("sans-serif", 16),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(g.x[0]..g.x[g.x.len() - 1], g.y[0]..g.y[g.y.len() - 1])?;
+    chart
+        .configure_mesh()
+        .x_desc(spec[0].0.as_str())
+        .y_desc(spec[1].0.as_str())
+        .draw()?;
+    let (dx, dy) = (g.x[1] - g.x[0], g.y[1] - g.y[0]);
+    chart.draw_series(
+        (0..g.x.len())
+            .flat_map(|i| (0..g.y.len()).map(move |j| (i, j)))
+            .map(|(i, j)| {
+                let z = g.z[(i, j)];
+                let t = if zmax > zmin {
+                    (z - zmin) / (zmax - zmin)
+                } else {
+                    0.5
+                };
+                let color = ViridisRGB::get_color(t);
+                Rectangle::new(
+                    [
+                        (g.x[i] - dx / 2.0, g.y[j] - dy / 2.0),
+                        (g.x[i] + dx / 2.0, g.y[j] + dy / 2.0),
+                    ],
+                    color.filled(),
+                )
+            }),
+    )?;
+    // Cells where the surface crosses the target: the target contour.
+    chart.draw_series(
+        (0..g.x.len() - 1)
+            .flat_map(|i| (0..g.y.len() - 1).map(move |j| (i, j)))
+            .filter_map(|(i, j)| {
+                let c = [
+                    g.z[(i, j)],
+                    g.z[(i + 1, j)],
+                    g.z[(i, j + 1)],
+                    g.z[(i + 1, j + 1)],
+                ];
+                let (lo, hi) = c
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), z| {
+                        (a.min(*z), b.max(*z))
+                    });
+                (lo <= target && hi >= target)
+                    .then(|| Circle::new((g.x[i] + dx / 2.0, g.y[j] + dy / 2.0), 2, BLACK.filled()))
+            }),
+    )?;
+    chart.draw_series(std::iter::once(Cross::new(
+        (held[0], held[1]),
+        8,
+        RED.stroke_width(3),
+    )))?;
+    root.present()?;
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn report(
+    a: &CalibrateArgs,
+    spec: &[(String, f64, f64)],
+    design: &Design,
+    runs: &[RunRecord],
+    fit: &rsm::Fit,
+    opt: &rsm::Optimum,
+    check: &LiftResult,
+    secs: f64,
+    plot: bool,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Angle-of-repose calibration: {}\n", a.soil);
+    let _ = writeln!(s, "Rig: hollow cylinder r = {} m lifted at {} m/s, {} particles (radius {} m × 0.5–1.5), angle measured in 8 azimuthal sectors (95th-percentile surface, flank fit over 20–80 % of the toe radius).", a.tube_radius, a.lift_speed, a.particles, a.base_radius);
+    let _ = writeln!(s, "Design: {:?}, {} runs over {} factors; quadratic model; {:.0} s of rig time on this machine.\n", a.design, design.n_runs(), spec.len(), secs);
+    let _ = writeln!(s, "## Runs\n");
+    let _ = writeln!(
+        s,
+        "| run | {} | angle (°) | sector spread (°) |",
+        spec.iter()
+            .map(|f| f.0.as_str())
+            .collect::<Vec<_>>()
+            .join(" | ")
+    );
+    let _ = writeln!(s, "|{}", "---|".repeat(spec.len() + 3));
+    for r in runs {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.2} | {:.2} |",
+            r.run,
+            r.natural
+                .iter()
+                .map(|v| format!("{v:.4}"))
+                .collect::<Vec<_>>()
+                .join(" | "),
+            r.angle_deg,
+            r.spread_deg
+        );
+    }
+    let _ = writeln!(s, "\n## ANOVA (partial sums of squares)\n");
+    let _ = writeln!(
+        s,
+        "| source | SS | df | MS | F | p |\n|---|---|---|---|---|---|"
+    );
+    let fmt = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.4}"));
+    let rows = std::iter::once(&fit.anova.model)
+        .chain(fit.anova.terms.iter())
+        .chain(std::iter::once(&fit.anova.residual))
+        .chain(fit.anova.lack_of_fit.iter())
+        .chain(fit.anova.pure_error.iter())
+        .chain(std::iter::once(&fit.anova.total));
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {:.4} | {} | {} | {} | {} |",
+            r.source,
+            r.sum_sq,
+            r.df,
+            fmt(r.mean_sq),
+            fmt(r.f_value),
+            fmt(r.p_value)
+        );
+    }
+    let st = &fit.stats;
+    let _ = writeln!(s, "\nR² = {}, adjusted R² = {}, predicted R² = {}, adequate precision = {}, std. dev. = {} °\n", fmt(st.r_squared), fmt(st.adj_r_squared), fmt(st.pred_r_squared), fmt(st.adeq_precision), fmt(st.std_dev));
+    let _ = writeln!(
+        s,
+        "## Coefficients (coded units)\n\n| term | estimate | std. error | p |\n|---|---|---|---|"
+    );
+    for c in &fit.coefficients {
+        let _ = writeln!(
+            s,
+            "| {} | {:.4} | {} | {} |",
+            c.label,
+            c.estimate,
+            fmt(c.std_error),
+            fmt(c.p_value)
+        );
+    }
+    let _ = writeln!(s, "\n## Optimum toward {:.2}°\n", a.target);
+    for ((n, lo, hi), v) in spec.iter().zip(&opt.natural) {
+        let _ = writeln!(s, "- {n} = {v:.4} (range {lo}–{hi})");
+    }
+    let _ = writeln!(s, "- predicted angle {:.2}°; **rig check at the optimum: {:.2}° ± {:.2}°** (new fill, same seed)\n", opt.prediction, check.angle.angle_deg, check.angle.spread_deg);
+    let _ = writeln!(s, "Angle of repose cannot identify restitution and many (μ, μ_r) pairs give the same angle: pair this test with a second one (shear box, penetration) before trusting both values.\n");
+    if plot {
+        let _ = writeln!(s, "![response surface](response_surface.svg)\n");
+    }
+    let _ = writeln!(
+        s,
+        "The calibrated set is `calibrated_material.toml`; the runs are in `design.csv`."
+    );
+    s
+}
