@@ -187,6 +187,24 @@ impl ParallelBond {
         }
     }
 
+    /// Elastic energy (J) stored in a bond of radius `r_b`:
+    /// F_n²/(2 S_n A) + |F_t|²/(2 S_t A) + |M_n|²/(2 S_t J) + |M_t|²/(2 S_n I).
+    pub fn stored_energy(&self, s: &BondState, r_b: f64) -> f64 {
+        if s.broken {
+            return 0.0;
+        }
+        let a = Self::area(r_b);
+        let j = Self::polar_moment(r_b);
+        let (sn, st) = (
+            self.normal_stiffness_per_area,
+            self.shear_stiffness_per_area,
+        );
+        0.5 * (s.normal_force * s.normal_force / (sn * a)
+            + s.shear_force.norm_squared() / (st * a)
+            + s.twist_torque.norm_squared() / (st * j)
+            + s.bend_torque.norm_squared() / (sn * 0.5 * j))
+    }
+
     /// Time-step bound 0.2 · 2π √(m_min/(S_n A)) of the bond's axial spring (reference §10),
     /// `m_min` the smallest bonded mass, `r_b` the largest bond radius. The bending and twist
     /// springs are softer relative to a sphere's inertia for λ ≤ 1, so the axial one governs.

@@ -9,6 +9,7 @@
 //! (see [`simulation`]).
 
 pub mod bench_case;
+pub mod bond;
 pub mod contact;
 pub mod crop;
 pub mod domain;

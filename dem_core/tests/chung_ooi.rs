@@ -33,6 +33,7 @@ fn law(clipped: bool, tangential: bool) -> ContactLaw {
             TangentialModel::None
         },
         rolling: RollingModel::None,
+        cohesion: Default::default(),
     }
 }
 

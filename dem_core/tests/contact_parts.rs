@@ -1070,7 +1070,8 @@ fn bond_forces_balance_linear_and_angular_momentum() {
 }
 
 /// Integrates the relative motion of two equal bonded spheres (mass m each) pushed apart at
-/// v0 with step dt; returns (largest |extension|, time of the first return through zero).
+/// v0 with step dt, checking kinetic + bond energy against the initial one to `energy_tol`;
+/// returns (largest |extension|, time of the first return through zero).
 fn bonded_oscillator(
     b: &ParallelBond,
     r: f64,
@@ -1078,6 +1079,7 @@ fn bonded_oscillator(
     v0: f64,
     dt: f64,
     steps: usize,
+    energy_tol: f64,
 ) -> (f64, f64) {
     let m_eff = m / 2.0;
     let (mut u, mut v) = (0.0f64, v0); // extension, its rate
@@ -1095,6 +1097,11 @@ fn bonded_oscillator(
         f = out.force_i.z;
         v = vh + 0.5 * dt * f / m_eff;
         umax = umax.max(u.abs());
+        let energy = 0.5 * m_eff * v * v + b.stored_energy(&s, b.radius(r, r));
+        assert!(
+            close(energy, 0.5 * m_eff * v0 * v0, energy_tol),
+            "energy {energy}"
+        );
         if t_cross.is_nan() && step > 1 && u <= 0.0 {
             // Linear interpolation of the zero crossing inside the last step.
             t_cross = (step as f64 - (-u) / (vh * dt).abs()) * dt;
@@ -1115,7 +1122,13 @@ fn bond_oscillation_period_and_critical_time_step() {
     assert!(close(dt_c, 0.2 * 2.0 * PI * (m / (1e9 * a)).sqrt(), 1e-14));
     let omega = (1e9 * a / (m / 2.0)).sqrt();
     let v0 = 1e-3;
-    let (umax, half_period) = bonded_oscillator(&b, r, m, v0, dt_c / 200.0, 1000);
+    let (umax, half_period) = bonded_oscillator(&b, r, m, v0, dt_c / 200.0, 1000, 1e-3);
+    let mut s = BondState::default();
+    let mut k = bond_kin(r, 2.0 * r);
+    k.v_rel = Vec3::z() * 1e-3;
+    b.update(&mut s, &k, 1.0);
+    let want = 0.5 * 1e9 * a * 1e-6;
+    assert!(close(b.stored_energy(&s, r), want, 1e-12), "½ S_n A u²");
     assert!(
         close(umax, v0 / omega, 1e-4),
         "amplitude {umax} vs {}",
@@ -1127,7 +1140,7 @@ fn bond_oscillation_period_and_critical_time_step() {
         PI / omega
     );
     // At the bound itself: bounded over ~100 periods.
-    let (umax, _) = bonded_oscillator(&b, r, m, v0, dt_c, 400);
+    let (umax, _) = bonded_oscillator(&b, r, m, v0, dt_c, 400, f64::INFINITY);
     assert!(
         umax < 3.0 * v0 / omega,
         "stable at the critical step: {umax}"

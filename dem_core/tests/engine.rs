@@ -45,6 +45,7 @@ fn elastic_gas(fraction: f64) -> Simulation {
         normal: NormalModel::Hertz(HertzNormal { clipped: false }),
         tangential: TangentialModel::None,
         rolling: RollingModel::None,
+        cohesion: Default::default(),
     };
     let mut ps = Vec::new();
     let mut id = 0;
@@ -112,6 +113,7 @@ fn rolling_sphere(rolling: RollingModel, mur: f64) -> (f64, f64) {
         normal: NormalModel::Hertz(HertzNormal { clipped: false }),
         tangential: TangentialModel::default(),
         rolling,
+        cohesion: Default::default(),
     };
     let v0 = 1.0;
     let mut sim = SimulationBuilder::new(table, law, boxed([-1.0, -0.1, -0.1], [2.0, 0.1, 0.1]))
@@ -180,6 +182,7 @@ fn on_surface(mesh: bool, vel: Vec3, omega: Vec3, mu: f64) -> Vec<(Vec3, Vec3)> 
         normal: NormalModel::Hertz(HertzNormal { clipped: false }),
         tangential: TangentialModel::default(),
         rolling: RollingModel::ElasticPlastic(ElasticPlasticRolling {}),
+        cohesion: Default::default(),
     };
     let wall = if mesh {
         let m = TriMesh::read_stl(&mut Cursor::new(plate_stl(16, 0.4, 0.0).into_bytes())).unwrap();
