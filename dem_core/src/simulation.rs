@@ -8,6 +8,7 @@
 //! integer counts) are reduced across threads. Changing the input order, the skin, or the
 //! build (compiler, CPU with other FMA behaviour) may change the last bits.
 
+use crate::bond::{BondKinematics, BondState, ParallelBond};
 use crate::contact::{ContactHistory, ContactKinematics, ContactLaw};
 use crate::domain::{Domain, NO_SHIFT};
 use crate::material::{MaterialError, MaterialTable};
@@ -120,6 +121,8 @@ pub struct SimulationBuilder {
     time_step: TimeStep,
     skin: Option<f64>,
     impact_velocity: Option<f64>,
+    bond_params: Vec<ParallelBond>,
+    bonds: Vec<(u64, u64, u16)>,
 }
 
 impl SimulationBuilder {
@@ -135,7 +138,21 @@ impl SimulationBuilder {
             time_step: TimeStep::default(),
             skin: None,
             impact_velocity: None,
+            bond_params: Vec::new(),
+            bonds: Vec::new(),
         }
+    }
+
+    /// Bonds the given particle pairs (by id) with parallel bonds of these parameters.
+    pub fn bonds(
+        mut self,
+        params: ParallelBond,
+        pairs: impl IntoIterator<Item = (u64, u64)>,
+    ) -> Self {
+        let k = self.bond_params.len() as u16;
+        self.bond_params.push(params);
+        self.bonds.extend(pairs.into_iter().map(|(a, b)| (a, b, k)));
+        self
     }
 
     /// Gravity vector, m/s².
@@ -230,6 +247,72 @@ impl SimulationBuilder {
             )));
         }
         let rayleigh = rayleigh_time(&particles, &self.materials);
+        let mut bonds = Vec::with_capacity(self.bonds.len());
+        let mut bond_dt = f64::INFINITY;
+        if !self.bonds.is_empty() {
+            let index: std::collections::HashMap<u64, u32> = particles
+                .id
+                .iter()
+                .enumerate()
+                .map(|(k, &id)| (id, k as u32))
+                .collect();
+            for p in &self.bond_params {
+                p.validate().map_err(SimError::Config)?;
+            }
+            for &(a, b, k) in &self.bonds {
+                let (Some(&i), Some(&j)) = (index.get(&a), index.get(&b)) else {
+                    return Err(SimError::Config(format!(
+                        "bond between particles {a} and {b}: no particle has one of these ids"
+                    )));
+                };
+                if i == j {
+                    return Err(SimError::Config(format!(
+                        "bond of particle {a} with itself"
+                    )));
+                }
+                let bp = &self.bond_params[k as usize];
+                let r_b = bp.radius(particles.radius[i as usize], particles.radius[j as usize]);
+                let m = particles.mass[i as usize].min(particles.mass[j as usize]);
+                bond_dt = bond_dt.min(bp.critical_time_step(m, r_b));
+                bonds.push(BondEntry {
+                    i,
+                    j,
+                    params: k,
+                    state: BondState::default(),
+                });
+            }
+        }
+        self.law
+            .validate()
+            .map_err(|e| SimError::Config(e.to_string()))?;
+        // The law's own stability limit (e.g. the hysteretic unloading stiffness), for the
+        // smallest particle of each material against every material it can meet.
+        let mut law_dt = f64::INFINITY;
+        let nmat16 = nmat as u16;
+        for a in 0..nmat16 {
+            let Some(k) = (0..particles.len())
+                .filter(|&k| particles.material[k] == a)
+                .min_by(|&x, &y| particles.radius[x].total_cmp(&particles.radius[y]))
+            else {
+                continue;
+            };
+            let (r, m) = (particles.radius[k], particles.mass[k]);
+            let mut partners: Vec<u16> = (0..nmat16)
+                .filter(|b| particles.material.contains(b))
+                .collect();
+            partners.extend(self.walls.iter().map(|w| w.material));
+            for b in partners {
+                let pp = self.materials.pair(a, b);
+                self.law.validate_pair(pp).map_err(|e| {
+                    SimError::Config(format!(
+                        "materials '{}' and '{}': {e}",
+                        self.materials.materials()[a as usize].name,
+                        self.materials.materials()[b as usize].name
+                    ))
+                })?;
+                law_dt = law_dt.min(self.law.critical_time_step(pp, r, m));
+            }
+        }
         let dt = match self.time_step {
             TimeStep::Fixed(dt) => dt,
             TimeStep::RayleighFraction(f) => {
@@ -238,7 +321,8 @@ impl SimulationBuilder {
                         "Rayleigh fraction {f} must lie in (0, 1] (EDEM's auto step is 0.2)"
                     )));
                 }
-                f * rayleigh
+                // Bonds add stiff springs: their own limit applies too (reference §10).
+                (f * rayleigh).min(bond_dt).min(law_dt)
             }
         };
         if !(dt.is_finite() && dt > 0.0) {
@@ -267,6 +351,9 @@ impl SimulationBuilder {
             grid: None,
             shift_table: std::array::from_fn(|c| self.domain.image_shift(c as u8)),
             max_gap: 0.0,
+            bond_params: self.bond_params,
+            bonds,
+            bonds_broken: 0,
             stats: Stats::default(),
             short_contacts: AtomicU64::new(0),
             warnings: Vec::new(),
@@ -326,6 +413,15 @@ struct WallCandidate {
     tri_end: u32,
 }
 
+/// A parallel bond between two particles (current indices) and its state.
+#[derive(Clone, Copy, Debug)]
+struct BondEntry {
+    i: u32,
+    j: u32,
+    params: u16,
+    state: BondState,
+}
+
 /// A live particle–wall contact and its history.
 #[derive(Clone, Copy, Debug)]
 struct WallContact {
@@ -366,6 +462,9 @@ pub struct Simulation {
     shift_table: [Vec3; 27],
     /// Largest gap across which any contact part acts (0 for purely repulsive laws), m.
     max_gap: f64,
+    bond_params: Vec<ParallelBond>,
+    bonds: Vec<BondEntry>,
+    bonds_broken: u64,
     stats: Stats,
     short_contacts: AtomicU64,
     warnings: Vec<String>,
@@ -658,6 +757,10 @@ impl Simulation {
         for c in &mut self.wall_contacts {
             c.particle = new_index[c.particle as usize];
         }
+        for b in &mut self.bonds {
+            b.i = new_index[b.i as usize];
+            b.j = new_index[b.j as usize];
+        }
         self.wall_contacts
             .sort_by_key(|c| (c.particle, c.wall, c.shift));
         self.ref_pos.clone_from(&self.particles.pos);
@@ -790,6 +893,8 @@ impl Simulation {
             w.load.contacts += 1;
         }
         self.stats.wall_contacts = self.wall_contacts.len();
+        self.bond_forces();
+        let p = &mut self.particles;
         let pl = &self.pairs;
         let g = self.gravity;
         let half = kick.unwrap_or(0.0);
@@ -821,6 +926,64 @@ impl Simulation {
                     *w += ts * (ii * half);
                 }
             });
+    }
+
+    /// Parallel bonds, in bond order (sequential: bonds are few next to contacts, and a fixed
+    /// order keeps the sums deterministic).
+    fn bond_forces(&mut self) {
+        if self.bonds.is_empty() {
+            return;
+        }
+        let dt = self.dt;
+        let l = self.domain.lengths();
+        let periodic = self.domain.periodic;
+        let p = &mut self.particles;
+        let mut broke = 0;
+        for b in &mut self.bonds {
+            if b.state.broken {
+                continue;
+            }
+            let (i, j) = (b.i as usize, b.j as usize);
+            let mut d = p.pos[i] - p.pos[j];
+            for a in 0..3 {
+                if periodic[a] {
+                    d[a] -= (d[a] / l[a]).round() * l[a];
+                }
+            }
+            let dist = d.norm();
+            if !(dist > 0.0) {
+                continue;
+            }
+            let n = d / dist;
+            let (ri, rj) = (p.radius[i], p.radius[j]);
+            let overlap = ri + rj - dist;
+            let (li, lj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
+            let (wi, wj) = (p.omega[i], p.omega[j]);
+            let k = BondKinematics {
+                normal: n,
+                distance: dist,
+                radius_i: ri,
+                radius_j: rj,
+                v_rel: p.vel[i] - p.vel[j] - (wi * li + wj * lj).cross(&n),
+                omega_rel: wi - wj,
+                spin: (wi + wj) * 0.5,
+            };
+            let f = self.bond_params[b.params as usize].update(&mut b.state, &k, dt);
+            if f.broke {
+                broke += 1;
+            }
+            p.force[i] += f.force_i;
+            p.force[j] -= f.force_i;
+            p.torque[i] += f.torque_i;
+            p.torque[j] += f.torque_j;
+        }
+        self.bonds_broken += broke;
+    }
+
+    /// Intact and broken bond counts.
+    pub fn bond_counts(&self) -> (usize, usize) {
+        let broken = self.bonds.iter().filter(|b| b.state.broken).count();
+        (self.bonds.len() - broken, broken)
     }
 
     /// Pair forces, grouped by the owning (lower-index) particle: its sum is kept locally and
@@ -1100,21 +1263,29 @@ impl Simulation {
         }
         let pl = &self.pairs;
         for k in 0..pl.j.len() {
-            let (i, j) = (pl.owner[k] as usize, pl.j[k] as usize);
-            let xj = p.pos[j] + self.domain.image_shift(pl.shift[k]);
-            let overlap = p.radius[i] + p.radius[j] - (p.pos[i] - xj).norm();
-            if overlap > 0.0 {
-                let r_eff = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
-                let pp = self.materials.pair(p.material[i], p.material[j]);
-                e.elastic += self.law.normal.elastic_energy(overlap, r_eff, pp);
+            if pl.active[k] == 0 {
+                continue;
             }
+            let (i, j) = (pl.owner[k] as usize, pl.j[k] as usize);
+            let xj = p.pos[j] + self.shift_table[pl.shift[k] as usize];
+            let overlap = p.radius[i] + p.radius[j] - (p.pos[i] - xj).norm();
+            let r_eff = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
+            let pp = self.materials.pair(p.material[i], p.material[j]);
+            e.elastic += self.law.potential_energy(overlap, r_eff, pp, &pl.hist[k]);
         }
         for c in &self.wall_contacts {
             let i = c.particle as usize;
             let pp = self
                 .materials
                 .pair(p.material[i], self.walls[c.wall as usize].material);
-            e.elastic += self.law.normal.elastic_energy(c.overlap, p.radius[i], pp);
+            e.elastic += self
+                .law
+                .potential_energy(c.overlap, p.radius[i], pp, &c.hist);
+        }
+        for b in &self.bonds {
+            let bp = &self.bond_params[b.params as usize];
+            let r_b = bp.radius(p.radius[b.i as usize], p.radius[b.j as usize]);
+            e.elastic += bp.stored_energy(&b.state, r_b);
         }
         e
     }

@@ -1,0 +1,160 @@
+//! Parallel bonds inside the simulation: tension to breakage at the predicted stretch,
+//! bond-aware time step, and a bonded plant holding together under gravity.
+
+use dem_core::bond::ParallelBond;
+use dem_core::contact::ContactLaw;
+use dem_core::crop::{CropMaterials, PlantSpec};
+use dem_core::domain::Domain;
+use dem_core::material::{Material, MaterialTable};
+use dem_core::particles::ParticleInit;
+use dem_core::simulation::{SimulationBuilder, TimeStep};
+use dem_core::wall::Wall;
+use dem_core::Vec3;
+
+fn bond() -> ParallelBond {
+    ParallelBond {
+        normal_stiffness_per_area: 1e9,
+        shear_stiffness_per_area: 2.5e7,
+        normal_strength: 1.3e6,
+        shear_strength: 1.15e6,
+        disk_scale: 1.0,
+    }
+}
+
+#[test]
+fn a_pulled_bond_breaks_at_the_stretch_its_strength_allows() {
+    let r = 0.005;
+    let table =
+        MaterialTable::new(vec![Material::new("tuber", 1184.0, 1.19e7, 0.408)], &[]).unwrap();
+    let d = Domain {
+        lo: [-1.0; 3],
+        hi: [1.0; 3],
+        periodic: [false; 3],
+    };
+    // Fast enough that the pair's kinetic energy can stretch the bond to its strength.
+    let v = 15.0;
+    let mut sim = SimulationBuilder::new(table, ContactLaw::default(), d)
+        .gravity(Vec3::zeros())
+        .time_step(TimeStep::Fixed(1e-7))
+        .particles([
+            ParticleInit {
+                vel: Vec3::new(-v, 0.0, 0.0),
+                ..ParticleInit::at_rest(1, Vec3::new(-r, 0.0, 0.0), r, 0)
+            },
+            ParticleInit {
+                vel: Vec3::new(v, 0.0, 0.0),
+                ..ParticleInit::at_rest(2, Vec3::new(r, 0.0, 0.0), r, 0)
+            },
+        ])
+        .bonds(bond(), [(1, 2)])
+        .build()
+        .unwrap();
+    let mut stretch_at_break = None;
+    for _ in 0..200_000 {
+        sim.step().unwrap();
+        let p = &sim.particles;
+        let stretch = (p.pos[0] - p.pos[1]).norm() - 2.0 * r;
+        if sim.bond_counts().1 == 1 {
+            stretch_at_break = Some(stretch);
+            break;
+        }
+    }
+    // σ = S_n ΔU reaches the normal strength at ΔU = σ_max / S_n (to within the stretch of
+    // one step).
+    let expect = 1.3e6 / 1e9;
+    let got = stretch_at_break.expect("bond never broke");
+    assert!(
+        (got - expect).abs() / expect < 0.15,
+        "broke at stretch {got} m, expected {expect} m"
+    );
+    // After breaking, the particles fly apart freely.
+    let v_after = sim.particles.vel[0].x - sim.particles.vel[1].x;
+    sim.run(1000).unwrap();
+    assert!((sim.particles.vel[0].x - sim.particles.vel[1].x - v_after).abs() < 1e-12);
+}
+
+#[test]
+fn a_bonded_plant_resting_on_the_floor_holds_together() {
+    let mats = vec![
+        Material::new("tuber", 1184.4, 1.19e7, 0.408),
+        Material::new("root", 1132.0, 1.32e7, 0.38),
+        Material::new("stem", 250.75, 7.3e8, 0.35),
+        Material::new("steel", 7865.0, 2.05e11, 0.3),
+    ];
+    let table = MaterialTable::new(mats, &[]).unwrap();
+    let plant = PlantSpec::default().build(
+        Vec3::new(0.0, 0.0, 0.15),
+        0.0,
+        CropMaterials {
+            tuber: 0,
+            root: 1,
+            stem: 2,
+        },
+        0,
+    );
+    let ids: Vec<(u64, u64)> = plant
+        .bonds
+        .iter()
+        .map(|&(a, b)| (plant.particles[a].id, plant.particles[b].id))
+        .collect();
+    let n_bonds = ids.len();
+    let d = Domain {
+        lo: [-0.5; 3],
+        hi: [0.5, 0.5, 1.0],
+        periodic: [false; 3],
+    };
+    let mut sim = SimulationBuilder::new(table, ContactLaw::default(), d)
+        .time_step(TimeStep::RayleighFraction(0.2))
+        .particles(plant.particles.clone())
+        .wall(Wall::plane("floor", Vec3::zeros(), Vec3::z(), 3))
+        .bonds(bond(), ids)
+        .build()
+        .unwrap();
+    // The bond limits the step: 20 % of the Rayleigh time would be too long for the stem.
+    let stem_mass = plant
+        .particles
+        .iter()
+        .filter(|q| q.material == 2)
+        .map(|q| 250.75 * 4.0 / 3.0 * std::f64::consts::PI * q.radius.powi(3))
+        .fold(f64::INFINITY, f64::min);
+    let root_r = 2.75e-3;
+    let root_mass = 1132.0 * 4.0 / 3.0 * std::f64::consts::PI * root_r * root_r * root_r;
+    let limit = bond()
+        .critical_time_step(stem_mass, 9e-3)
+        .min(bond().critical_time_step(root_mass, root_r));
+    assert!(
+        sim.dt() <= limit * (1.0 + 1e-12),
+        "dt {} ignores the bond limit {limit}",
+        sim.dt()
+    );
+    let gap0: Vec<f64> = plant
+        .bonds
+        .iter()
+        .map(|&(a, b)| (plant.particles[a].pos - plant.particles[b].pos).norm())
+        .collect();
+    sim.run((0.4 / sim.dt()) as u64).unwrap();
+    let (intact, broken) = sim.bond_counts();
+    assert_eq!(
+        (intact, broken),
+        (n_bonds, 0),
+        "the plant broke up resting on the floor"
+    );
+    // Bonded members stay at their bonded distance.
+    let p = &sim.particles;
+    for (&(a, b), d0) in plant.bonds.iter().zip(&gap0) {
+        let (ia, ib) = (
+            p.index_of(plant.particles[a].id).unwrap(),
+            p.index_of(plant.particles[b].id).unwrap(),
+        );
+        let change = (p.pos[ia] - p.pos[ib]).norm() - d0;
+        assert!(
+            change.abs() < 0.05 * p.radius[ia].min(p.radius[ib]),
+            "bond {a}-{b} stretched by {change} m"
+        );
+    }
+    // And the plant came to rest on the floor rather than falling through or flying apart.
+    let zmin = (0..p.len())
+        .map(|k| p.pos[k].z - p.radius[k])
+        .fold(f64::INFINITY, f64::min);
+    assert!(zmin > -1e-3 && zmin < 0.01, "lowest point {zmin}");
+}
