@@ -951,7 +951,7 @@ impl Simulation {
                 }
             }
             let dist = d.norm();
-            if !(dist > 0.0) {
+            if dist.is_nan() || dist <= 0.0 {
                 continue;
             }
             let n = d / dist;
