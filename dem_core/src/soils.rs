@@ -18,6 +18,9 @@ pub struct MaterialSet {
     /// Explicit pair coefficients.
     #[serde(default)]
     pub pairs: Vec<PairEntry>,
+    /// Parallel-bond parameters for bonded bodies (the crop), if the set has them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bonds: Option<crate::bond::ParallelBond>,
 }
 
 /// Errors loading a material set.
@@ -35,6 +38,7 @@ pub enum MaterialSetError {
 }
 
 const SANDY_LOAM: &str = include_str!("../materials/sandy_loam.toml");
+const CLAY: &str = include_str!("../materials/clay.toml");
 
 impl MaterialSet {
     /// Parses a material-set TOML text.
@@ -46,6 +50,7 @@ impl MaterialSet {
     pub fn builtin(name: &str) -> Result<Self, MaterialSetError> {
         match name {
             "sandy-loam" | "sandy_loam" => Self::from_toml(SANDY_LOAM),
+            "clay" => Self::from_toml(CLAY),
             _ => Err(MaterialSetError::Unknown(name.to_string())),
         }
     }
@@ -87,7 +92,16 @@ mod tests {
         );
         assert_eq!(t.pair(soil, steel).friction, 0.45);
         assert!(MaterialSet::builtin("loam").is_err());
+        assert!(s.bonds.is_some());
         let back = MaterialSet::from_toml(&s.to_toml()).unwrap();
         assert_eq!(back, s);
+        let c = MaterialSet::builtin("clay").unwrap();
+        let t = c.table().unwrap();
+        let (soil, steel) = (t.id("soil").unwrap(), t.id("steel").unwrap());
+        assert_eq!(t.pair(soil, steel).restitution, 0.05);
+        assert_eq!(t.pair(soil, soil).yield_strength, 2.21e6);
+        c.contact.validate().unwrap();
+        c.contact.validate_pair(t.pair(soil, steel)).unwrap();
+        assert_eq!(MaterialSet::from_toml(&c.to_toml()).unwrap(), c);
     }
 }
