@@ -143,11 +143,13 @@ fn worker(a: &BenchArgs) -> Result<Record> {
         let mut fz = Vec::new();
         let t0 = Instant::now();
         let mut wall_s = 0.0;
+        let mut rebuilds_timed = 0;
         let total = if physics { a.physics_steps } else { a.steps };
         for s in 0..total {
             sim.step()?;
             if s + 1 == a.steps {
                 wall_s = t0.elapsed().as_secs_f64();
+                rebuilds_timed = sim.stats().rebuilds;
             }
             if let Some(b) = blade {
                 let f = sim.wall_load(b).force;
@@ -166,7 +168,7 @@ fn worker(a: &BenchArgs) -> Result<Record> {
             particle_steps_per_s: n as f64 * a.steps as f64 / wall_s,
             ns_per_particle_step: wall_s * 1e9 / (n as f64 * a.steps as f64),
             peak_rss_bytes_per_particle: peak_rss_bytes() / n as f64,
-            rebuilds: st.rebuilds,
+            rebuilds: rebuilds_timed,
             pairs_per_particle: st.pair_candidates as f64 / n as f64,
             mean_fx_n: None,
             mean_fz_n: None,
@@ -319,7 +321,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     }
     if a.scaling {
         let rolling = a.rolling.first().cloned().unwrap_or_else(|| "epsd2".into());
-        let steps = (a.steps / 5).max(200);
+        let steps = (a.steps / 5).max(500);
         let mut base = None;
         for rep in [[1, 1], [2, 1], [2, 2], [4, 2]] {
             let r = child(&exe, Case::A, &rolling, max_threads, steps, 0, rep)?;
