@@ -9,7 +9,9 @@
 //! measured in a core region (full bin area, from 10 % to 80 % of the surface height, particles
 //! counted by their centres), away from the floor's wall effect and the rough surface.
 
+use crate::bond::ParallelBond;
 use crate::contact::ContactLaw;
+use crate::crop::{plant_grid, CropMaterials, PlantGrid, PlantSpec};
 use crate::domain::Domain;
 use crate::material::MaterialTable;
 use crate::motion::LinearSegment;
@@ -56,6 +58,29 @@ pub struct SoilBinSpec {
     pub rest_tolerance: f64,
     /// Longest time any settling phase may take, s.
     pub max_settle_s: f64,
+    /// Plants inserted after one of the layers (the study: subsoil, plants, topsoil).
+    #[serde(default)]
+    pub crop: Option<CropLayer>,
+}
+
+/// Bonded plants placed on the field grid between two layers.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CropLayer {
+    /// Index of the layer after which the plants go in.
+    pub after_layer: usize,
+    /// Plant geometry.
+    pub plant: PlantSpec,
+    /// Grid spacing along x and y, m (the field: 0.829 × 0.425).
+    pub spacing: [f64; 2],
+    /// Tuber depth below the planned surface, m (the field: 0.15).
+    pub tuber_depth: f64,
+    /// Materials of tuber, root and stem.
+    pub materials: CropMaterials,
+    /// Parallel-bond parameters of the plants.
+    pub bond: ParallelBond,
+    /// Seed of the plants' yaw.
+    pub seed: u64,
 }
 
 impl Default for SoilBinSpec {
@@ -74,6 +99,7 @@ impl Default for SoilBinSpec {
             seed: 1,
             rest_tolerance: 1e-3,
             max_settle_s: 1.5,
+            crop: None,
         }
     }
 }
@@ -93,6 +119,8 @@ pub struct SoilBin {
     pub bulk_density: f64,
     /// The particles at rest.
     pub particles: Vec<ParticleInit>,
+    /// Bonded particle pairs (by id): the plants.
+    pub bonds: Vec<(u64, u64)>,
 }
 
 /// Errors generating or reading bins.
@@ -203,6 +231,7 @@ impl SoilBinSpec {
         let mut surface = 0.0;
         let mut bulk;
         let mut sim: Option<Simulation> = None;
+        let mut bonds: Vec<(u64, u64)> = Vec::new();
         let r_max = self.base_radius * self.scale[1];
         for (li, layer) in self.layers.iter().enumerate() {
             let mat = materials
@@ -233,7 +262,10 @@ impl SoilBinSpec {
                 self.width - if self.periodic[1] { 0.0 } else { r_max },
                 surface + r_max + fill_h,
             );
-            let first = particles.len() as u64;
+            if let Some(s) = &sim {
+                particles = snapshot(s);
+            }
+            let first = particles.iter().map(|p| p.id + 1).max().unwrap_or(0);
             let new = random_box(
                 lo,
                 hi,
@@ -244,12 +276,9 @@ impl SoilBinSpec {
                 first,
             )
             .map_err(|e| BinError::Invalid(format!("layer {li}: {e}")))?;
-            if let Some(s) = &sim {
-                particles = snapshot(s);
-            }
             particles.extend(new);
             let mut s = self
-                .builder(law, materials, domain, height)
+                .builder(law, materials, domain, height, &bonds)
                 .particles(particles.clone())
                 .build()?;
             settle(&mut s, self.rest_tolerance, self.max_settle_s)?;
@@ -259,6 +288,9 @@ impl SoilBinSpec {
                 [self.length, self.width],
                 2.0 * self.base_radius,
             );
+            if let Some(crop) = self.crop.as_ref().filter(|c| c.after_layer == li) {
+                s = self.plant(crop, &s, law, materials, domain, height, total, &mut bonds)?;
+            }
             sim = Some(s);
         }
         let mut s = sim.expect("at least one layer");
@@ -333,7 +365,61 @@ impl SoilBinSpec {
             surface,
             bulk_density: bulk,
             particles: snapshot(&s),
+            bonds,
         })
+    }
+
+    /// Places the plants into the settled layers of `s` (soil grains in their way are
+    /// removed), settles them, and returns the new simulation; their bonds go to `bonds`.
+    #[allow(clippy::too_many_arguments)]
+    fn plant(
+        &self,
+        crop: &CropLayer,
+        s: &Simulation,
+        law: ContactLaw,
+        materials: &MaterialTable,
+        domain: Domain,
+        height: f64,
+        total: f64,
+        bonds: &mut Vec<(u64, u64)>,
+    ) -> Result<Simulation, BinError> {
+        crop.bond.validate().map_err(BinError::Invalid)?;
+        let grid = PlantGrid {
+            length: self.length,
+            width: self.width,
+            spacing: crop.spacing,
+            tuber_z: total - crop.tuber_depth,
+            seed: crop.seed,
+        };
+        let existing = snapshot(s);
+        let first = existing.iter().map(|p| p.id + 1).max().unwrap_or(0);
+        let plants = plant_grid(&crop.plant, &grid, crop.materials, first);
+        let members: Vec<ParticleInit> = plants
+            .iter()
+            .flat_map(|p| p.particles.iter().copied())
+            .collect();
+        let mut kept: Vec<ParticleInit> = existing
+            .into_iter()
+            .filter(|q| {
+                members
+                    .iter()
+                    .all(|m| (m.pos - q.pos).norm() >= m.radius + q.radius)
+            })
+            .collect();
+        for p in &plants {
+            bonds.extend(
+                p.bonds
+                    .iter()
+                    .map(|&(a, b)| (p.particles[a].id, p.particles[b].id)),
+            );
+        }
+        kept.extend(members);
+        let mut next = self
+            .builder(law, materials, domain, height, bonds)
+            .particles(kept)
+            .build()?;
+        settle(&mut next, self.rest_tolerance, self.max_settle_s)?;
+        Ok(next)
     }
 
     fn builder(
@@ -342,6 +428,7 @@ impl SoilBinSpec {
         materials: &MaterialTable,
         domain: Domain,
         height: f64,
+        bonds: &[(u64, u64)],
     ) -> SimulationBuilder {
         let steel = (materials.len() - 1) as u16;
         let mut b = SimulationBuilder::new(materials.clone(), law, domain)
@@ -366,6 +453,9 @@ impl SoilBinSpec {
                     -Vec3::y(),
                     steel,
                 ));
+        }
+        if let (Some(c), false) = (&self.crop, bonds.is_empty()) {
+            b = b.bonds(c.bond, bonds.iter().copied());
         }
         // The lid waits above the box until compaction moves it (always the last wall).
         b.wall(Wall::new(
@@ -398,6 +488,9 @@ impl SoilBin {
             "# harvester-twin soil bin v1\n# length = {}\n# width = {}\n# periodic_x = {}\n# periodic_y = {}\n# surface = {}\n# bulk_density = {}\n",
             self.length, self.width, self.periodic[0], self.periodic[1], self.surface, self.bulk_density
         );
+        for (a, b) in &self.bonds {
+            s += &format!("bond {a} {b}\n");
+        }
         for p in &self.particles {
             s += &format!(
                 "{} {:e} {:e} {:e} {:e} {}\n",
@@ -420,6 +513,7 @@ impl SoilBin {
         }
         let mut meta = std::collections::HashMap::new();
         let mut particles = Vec::new();
+        let mut bonds = Vec::new();
         for (k, l) in lines {
             if let Some(rest) = l.strip_prefix('#') {
                 if let Some((a, b)) = rest.split_once('=') {
@@ -428,6 +522,17 @@ impl SoilBin {
                 continue;
             }
             if l.trim().is_empty() {
+                continue;
+            }
+            if let Some(rest) = l.strip_prefix("bond ") {
+                let ids: Vec<u64> = rest
+                    .split_whitespace()
+                    .filter_map(|t| t.parse().ok())
+                    .collect();
+                if ids.len() != 2 {
+                    return Err(err(k, "expected `bond ID ID`"));
+                }
+                bonds.push((ids[0], ids[1]));
                 continue;
             }
             let c: Vec<&str> = l.split_whitespace().collect();
@@ -480,6 +585,7 @@ impl SoilBin {
             surface: num("surface")?,
             bulk_density: num("bulk_density")?,
             particles,
+            bonds,
         })
     }
 }

@@ -90,3 +90,84 @@ fn a_layered_bin_reaches_its_target_density_at_rest_and_reloads_identically() {
     let bad: String = text.replacen(" 0\n", " x\n", 1);
     assert!(SoilBin::from_text(&bad).is_err());
 }
+
+#[test]
+fn a_bin_with_plants_keeps_them_bonded_at_tuber_depth_under_the_topsoil() {
+    use dem_core::bond::ParallelBond;
+    use dem_core::crop::{CropMaterials, PlantSpec};
+    use dem_core::soil_bin::CropLayer;
+    let set = dem_core::soils::MaterialSet::builtin("sandy-loam").unwrap();
+    let table = set.table().unwrap();
+    let id = |n: &str| table.id(n).unwrap();
+    // Hertz–Mindlin without the JKR part keeps this generation test fast; the plants are the point.
+    let law = ContactLaw {
+        cohesion: Default::default(),
+        ..set.contact
+    };
+    let spec = SoilBinSpec {
+        length: 0.3,
+        width: 0.3,
+        layers: vec![
+            Layer {
+                material: id("soil"),
+                thickness: 0.09,
+            },
+            Layer {
+                material: id("soil"),
+                thickness: 0.06,
+            },
+        ],
+        base_radius: 0.008,
+        target_bulk_density: None,
+        max_settle_s: 0.5,
+        crop: Some(CropLayer {
+            after_layer: 0,
+            plant: PlantSpec {
+                root_length: 0.04,
+                stem_length: 0.1,
+                ..PlantSpec::default()
+            },
+            spacing: [0.3, 0.3],
+            tuber_depth: 0.07,
+            materials: CropMaterials {
+                tuber: id("tuber"),
+                root: id("root"),
+                stem: id("stem"),
+            },
+            bond: set.bonds.unwrap_or(ParallelBond {
+                normal_stiffness_per_area: 1e9,
+                shear_stiffness_per_area: 2.5e7,
+                normal_strength: 1.3e6,
+                shear_strength: 1.15e6,
+                disk_scale: 1.0,
+            }),
+            seed: 3,
+        }),
+        ..SoilBinSpec::default()
+    };
+    let bin = spec.generate(law, &table).unwrap();
+    assert!(!bin.bonds.is_empty());
+    let tuber: Vec<f64> = bin
+        .particles
+        .iter()
+        .filter(|p| p.material == id("tuber"))
+        .map(|p| p.pos.z)
+        .collect();
+    assert_eq!(tuber.len(), 7, "one plant's tuber");
+    let tz = tuber.iter().sum::<f64>() / 7.0;
+    // Tuber at its depth below the surface (within a couple of grain sizes), covered by topsoil.
+    assert!(
+        (bin.surface - tz - 0.07).abs() < 0.03,
+        "tuber centre {tz}, surface {}",
+        bin.surface
+    );
+    let above = bin
+        .particles
+        .iter()
+        .filter(|p| p.material == id("soil") && p.pos.z > tz + 0.03)
+        .count();
+    assert!(above > 100, "no topsoil over the tuber");
+    // Reload keeps the bonds.
+    let back = SoilBin::from_text(&bin.to_text()).unwrap();
+    assert_eq!(back.bonds, bin.bonds);
+}
