@@ -46,7 +46,13 @@ if [ "$REUSE" = 0 ]; then
   python3 "$HERE/xyzr2data.py" "$ROOT/data/bench/bed_settled.xyzr" "$OUT/bed.data"
 
   # Open MPI on one host: shared memory + self only, bootstrap over loopback.
-  MPIRUN=(mpirun --allow-run-as-root --oversubscribe
+  # mpirun's PMIx server still listens on all addresses, so when we can, the whole MPI job
+  # runs in a private network namespace with only loopback (nothing can leave the machine).
+  NETNS=()
+  if command -v unshare >/dev/null && unshare -n true 2>/dev/null; then
+    NETNS=(unshare -n sh -c 'ip link set lo up 2>/dev/null; exec "$@"' sh)
+  fi
+  MPIRUN=("${NETNS[@]}" mpirun --allow-run-as-root --oversubscribe
           --mca pml ob1 --mca btl self,vader
           --mca oob_tcp_if_include lo --mca oob_tcp_disable_ipv6_family 1)
   # GNU time: peak RSS (largest single process, KiB), wall, user, sys of the whole mpirun tree

@@ -279,10 +279,14 @@ impl CylinderLift {
         sim.run(more)?;
         let steps = settle_steps + more;
         let p = &sim.particles;
-        // Grains that rolled far away are not part of the heap.
+        // Grains that rolled far away, or that cling to the lifted tube (cohesive soils), are
+        // not part of the heap: keep those below the tube's rim.
+        let rim = sim.walls()[1].state().origin.z;
         let keep: Vec<usize> = (0..p.len())
             .filter(|&k| {
-                p.pos[k].z > -1e-3 && (p.pos[k].x.powi(2) + p.pos[k].y.powi(2)).sqrt() < 5.0 * rc
+                p.pos[k].z > -1e-3
+                    && p.pos[k].z + p.radius[k] < rim
+                    && (p.pos[k].x.powi(2) + p.pos[k].y.powi(2)).sqrt() < 5.0 * rc
             })
             .collect();
         let pos: Vec<Vec3> = keep.iter().map(|&k| p.pos[k]).collect();

@@ -1,0 +1,117 @@
+//! The `twin` command line end to end: the offline scene runner and the benchmark's JSON.
+
+use std::process::Command;
+
+fn twin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_twin"))
+}
+
+#[test]
+fn sim_runs_the_builtin_scene_and_writes_its_outputs() {
+    let dir = std::env::temp_dir().join(format!("twin-sim-{}", std::process::id()));
+    let out = twin()
+        .args(["sim", "--quiet", "--duration", "0.004", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("wall_forces.csv")).unwrap();
+    assert!(csv.starts_with("time_s,wall,fx_n"));
+    // 125 steps, a row per wall per 50 steps: 2 windows × 4 walls.
+    assert_eq!(csv.lines().count(), 1 + 2 * 4);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["particles"], 19744);
+    assert_eq!(summary["steps"], 125);
+    // The bed pushes down on the floor with about its weight.
+    let floor = summary["mean_wall_force_n"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|w| w[0] == "floor")
+        .unwrap();
+    let fz = floor[1][2].as_f64().unwrap();
+    assert!(fz < -200.0 && fz > -330.0, "floor force {fz}");
+    let vtu = std::fs::read_to_string(dir.join("particles_0000.vtu")).unwrap();
+    assert!(vtu.contains(r#"NumberOfPoints="19744""#));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn sim_rejects_a_bad_scene_with_a_clear_message() {
+    let dir = std::env::temp_dir().join(format!("twin-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("bad.toml");
+    std::fs::write(&scene, "[simulation]\nduration = 0.1\n[domain]\nlo = [0,0,0]\nhi = [1,1,1]\n[[materials]]\nname = \"a\"\ndensity = -5.0\nyoungs_modulus = 1e7\npoisson_ratio = 0.3\n").unwrap();
+    let out = twin()
+        .args(["sim", "--quiet"])
+        .arg(&scene)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("density") && err.contains("'a'"), "{err}");
+    std::fs::write(&scene, "[simulation]\nduration = 0.1\nbogus = 1\n").unwrap();
+    let out = twin()
+        .args(["sim", "--quiet"])
+        .arg(&scene)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bogus"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bench_prints_one_json_object_per_run_with_the_documented_keys() {
+    let out = twin()
+        .args([
+            "bench",
+            "--format",
+            "json",
+            "--case",
+            "b",
+            "--rolling",
+            "cdt",
+            "--threads",
+            "1,2",
+            "--steps",
+            "20",
+            "--physics-steps",
+            "40",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    for (l, t) in lines.iter().zip([1, 2]) {
+        for key in [
+            "case",
+            "rolling",
+            "threads",
+            "particles",
+            "steps",
+            "particle_steps_per_s",
+            "peak_rss_bytes_per_particle",
+            "mean_fx_n",
+            "mean_fz_n",
+        ] {
+            assert!(l.get(key).is_some(), "missing {key} in {l}");
+        }
+        assert_eq!(l["case"], "B");
+        assert_eq!(l["threads"], t);
+        assert_eq!(l["particles"], 19744);
+        assert!(l["particle_steps_per_s"].as_f64().unwrap() > 1e5);
+    }
+}
