@@ -5,6 +5,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
+use dem_core::contact::CohesionModel;
 use dem_core::material::{PairCoefficients, PairEntry};
 use dem_core::repose::{CylinderLift, LiftResult};
 use dem_core::rsm::{self, Design, Factor, Goal, Model, OptimalOptions, OptimizeOptions};
@@ -35,7 +36,8 @@ pub struct CalibrateArgs {
     #[arg(long, value_enum, default_value_t = DesignKind::BoxBehnken)]
     design: DesignKind,
     /// A factor as NAME=LOW:HIGH (repeat). Names: friction, rolling_friction, restitution,
-    /// wall_friction (soil–steel μ).
+    /// wall_friction (soil–steel μ), surface_energy (JKR, J/m²), cohesion_energy_density
+    /// (linear cohesion, J/m³).
     #[arg(long = "factor", value_parser = parse_factor)]
     factors: Vec<(String, f64, f64)>,
     /// Target angle of repose, degrees (the study measured 29.85°).
@@ -93,6 +95,19 @@ fn parse_factor(s: &str) -> Result<(String, f64, f64), String> {
 
 /// Sets one named parameter in the material set.
 fn apply(set: &mut MaterialSet, name: &str, value: f64) -> Result<()> {
+    match (name, &mut set.contact.cohesion) {
+        ("surface_energy", CohesionModel::Jkr(j)) => {
+            j.surface_energy = value;
+            return Ok(());
+        }
+        ("cohesion_energy_density", CohesionModel::Linear(c)) => {
+            c.energy_density = value;
+            return Ok(());
+        }
+        ("surface_energy", _) => bail!("factor surface_energy needs a JKR material set (sandy-loam); '{}' has none", set.name),
+        ("cohesion_energy_density", _) => bail!("factor cohesion_energy_density needs a linear-cohesion material set (clay); '{}' has none", set.name),
+        _ => {}
+    }
     let mut pair = |a: &str, b: &str, f: &dyn Fn(&mut PairCoefficients)| -> Result<()> {
         let entry = set.pairs.iter_mut().find(|e| {
             (e.materials[0] == a && e.materials[1] == b)
@@ -110,7 +125,7 @@ fn apply(set: &mut MaterialSet, name: &str, value: f64) -> Result<()> {
         "restitution" => pair("soil", "soil", &|c| c.restitution = value),
         "wall_friction" => pair("soil", "steel", &|c| c.friction = value),
         _ => bail!(
-            "unknown factor '{name}': use friction, rolling_friction, restitution or wall_friction"
+            "unknown factor '{name}': use friction, rolling_friction, restitution, wall_friction, surface_energy (JKR) or cohesion_energy_density (linear cohesion)"
         ),
     }
 }
@@ -497,4 +512,41 @@ fn report(
         "The calibrated set is `calibrated_material.toml`; the runs are in `design.csv`."
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn factors_parse_and_set_the_named_parameter() {
+        assert_eq!(
+            parse_factor("friction=0.3:0.6").unwrap(),
+            ("friction".into(), 0.3, 0.6)
+        );
+        assert!(parse_factor("friction=0.6:0.3").is_err());
+        assert!(parse_factor("friction")
+            .unwrap_err()
+            .contains("NAME=LOW:HIGH"));
+        let mut s = MaterialSet::builtin("sandy-loam").unwrap();
+        apply(&mut s, "friction", 0.5).unwrap();
+        apply(&mut s, "surface_energy", 4.0).unwrap();
+        let t = s.table().unwrap();
+        let soil = t.id("soil").unwrap();
+        assert_eq!(t.pair(soil, soil).friction, 0.5);
+        assert!(matches!(s.contact.cohesion, CohesionModel::Jkr(j) if j.surface_energy == 4.0));
+        assert!(apply(&mut s, "cohesion_energy_density", 1.0)
+            .unwrap_err()
+            .to_string()
+            .contains("linear-cohesion"));
+        let mut c = MaterialSet::builtin("clay").unwrap();
+        apply(&mut c, "cohesion_energy_density", 1.5e4).unwrap();
+        assert!(
+            matches!(c.contact.cohesion, CohesionModel::Linear(l) if l.energy_density == 1.5e4)
+        );
+        assert!(apply(&mut c, "nonsense", 1.0)
+            .unwrap_err()
+            .to_string()
+            .contains("unknown factor"));
+    }
 }
