@@ -4,6 +4,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod bin_cmd;
 mod calibrate;
 mod scene_run;
 
@@ -24,6 +25,8 @@ enum Command {
     Sim(scene_run::SimArgs),
     /// Benchmarks of `bench-case.md`: particle-steps per second, memory, case-B blade force.
     Bench(bench::BenchArgs),
+    /// Generate and save a virtual soil bin of a shipped soil (optionally with plants).
+    Bin(bin_cmd::BinArgs),
     /// Calibrate soil contact parameters against a target angle of repose (response surface).
     Calibrate(calibrate::CalibrateArgs),
 }
@@ -38,5 +41,6 @@ fn main() -> Result<()> {
         Command::Sim(a) => scene_run::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Calibrate(a) => calibrate::run(a),
+        Command::Bin(a) => bin_cmd::run(a),
     }
 }
