@@ -295,15 +295,21 @@ impl SoilBinSpec {
         }
         let mut s = sim.expect("at least one layer");
         if let Some(target) = self.target_bulk_density {
-            for attempt in 0..4 {
+            // The overshoot grows by each attempt's remaining shortfall: a cohesive soil
+            // springs back more than a frictional one.
+            let mut overshoot = 0.01;
+            for attempt in 0..6 {
                 bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface);
                 if bulk >= target * 0.99 {
                     break;
                 }
-                // Press to the height at which the current mass would have the target density
-                // (plus an overshoot that grows with each attempt), then release.
+                if attempt > 0 {
+                    overshoot += (target - bulk) / target;
+                }
+                // Press to the height at which the current mass would have the target density,
+                // less the overshoot, then release.
                 let mass: f64 = s.particles.mass.iter().sum();
-                let goal_h = mass / (target * area) * (1.0 - 0.01 * (attempt + 1) as f64);
+                let goal_h = mass / (target * area) * (1.0 - overshoot);
                 let lid = s.walls().len() - 1;
                 let z_lid = surface + 2.0 * r_max;
                 let t = s.time();
