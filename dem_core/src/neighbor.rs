@@ -78,20 +78,26 @@ impl CellGrid {
         let mut size = Vec3::zeros();
         // Cap the cell count so a few escaped particles cannot blow up memory.
         let max_cells = (8 * n.max(1) + 64) as f64;
-        let mut cell = min_cell;
+        // Only the open axes' cells grow when capping: a periodic axis keeps cells no larger
+        // than needed, so a far-flung particle on an open axis cannot break its wrap.
+        let mut cell = [min_cell; 3];
         loop {
             let mut total = 1.0;
             for a in 0..3 {
-                let len = (hi[a] - lo[a]).max(cell);
-                let d = (len / cell).floor().max(1.0);
+                let len = (hi[a] - lo[a]).max(cell[a]);
+                let d = (len / cell[a]).floor().max(1.0);
                 dims[a] = d as i64;
                 size[a] = len / d;
                 total *= d;
             }
-            if total <= max_cells {
+            if total <= max_cells || (0..3).all(|a| domain.periodic[a]) {
                 break;
             }
-            cell *= 1.25;
+            for a in 0..3 {
+                if !domain.periodic[a] {
+                    cell[a] *= 1.25;
+                }
+            }
         }
         for a in 0..3 {
             if domain.periodic[a] && dims[a] < 3 {

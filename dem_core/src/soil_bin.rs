@@ -304,7 +304,9 @@ impl SoilBinSpec {
                     break;
                 }
                 if attempt > 0 {
-                    overshoot += (target - bulk) / target;
+                    // Capped: pressing far past the target overlaps grains so much that they
+                    // burst out when the lid lifts.
+                    overshoot = (overshoot + (target - bulk) / target).min(0.05);
                 }
                 // Press to the height at which the current mass would have the target density,
                 // less the overshoot, then release.

@@ -36,7 +36,11 @@ pub struct BinArgs {
 }
 
 fn parse_size(s: &str) -> Result<[f64; 3]> {
-    let v: Vec<f64> = s.split('x').map(|t| t.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("--size '{s}' must look like 2.5x2.5x0.4"))?;
+    let v: Vec<f64> = s
+        .split('x')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--size '{s}' must look like 2.5x2.5x0.4"))?;
     if v.len() != 3 || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
         bail!("--size '{s}' needs three positive lengths, e.g. 2.5x2.5x0.4");
     }
@@ -52,35 +56,60 @@ pub fn run(a: BinArgs) -> Result<()> {
     let mut spec = SoilBinSpec {
         length: l,
         width: w,
-        layers: vec![Layer { material: soil, thickness: d }],
+        layers: vec![Layer {
+            material: soil,
+            thickness: d,
+        }],
         base_radius: a.base_radius,
         target_bulk_density: Some(a.bulk_density),
         seed: a.seed,
         ..SoilBinSpec::default()
     };
     if a.crop {
-        let id = |n: &str| table.id(n).with_context(|| format!("material set '{}' has no '{n}' for the crop", set.name));
+        let id = |n: &str| {
+            table
+                .id(n)
+                .with_context(|| format!("material set '{}' has no '{n}' for the crop", set.name))
+        };
         let tuber_depth = 0.15;
         if d <= tuber_depth + 0.05 {
             bail!("a bin with plants must be deeper than the 150 mm tuber depth plus 50 mm (got {d} m)");
         }
-        spec.layers = vec![Layer { material: soil, thickness: d - tuber_depth }, Layer { material: soil, thickness: tuber_depth }];
+        spec.layers = vec![
+            Layer {
+                material: soil,
+                thickness: d - tuber_depth,
+            },
+            Layer {
+                material: soil,
+                thickness: tuber_depth,
+            },
+        ];
         spec.crop = Some(CropLayer {
             after_layer: 0,
             plant: PlantSpec::default(),
             spacing: [0.829, 0.425],
             tuber_depth,
-            materials: CropMaterials { tuber: id("tuber")?, root: id("root")?, stem: id("stem")? },
-            bond: set.bonds.context("material set has no bond parameters for the crop")?,
+            materials: CropMaterials {
+                tuber: id("tuber")?,
+                root: id("root")?,
+                stem: id("stem")?,
+            },
+            bond: set
+                .bonds
+                .context("material set has no bond parameters for the crop")?,
             seed: a.seed,
         });
     }
     let t0 = std::time::Instant::now();
-    let bin = spec.generate(set.contact, &table).with_context(|| format!("generating the {} bin", a.soil))?;
+    let bin = spec
+        .generate(set.contact, &table)
+        .with_context(|| format!("generating the {} bin", a.soil))?;
     if let Some(dir) = a.out.parent() {
         std::fs::create_dir_all(dir).ok();
     }
-    std::fs::write(&a.out, bin.to_text()).with_context(|| format!("writing {}", a.out.display()))?;
+    std::fs::write(&a.out, bin.to_text())
+        .with_context(|| format!("writing {}", a.out.display()))?;
     println!(
         "{} bin {l} x {w} x {d} m: {} particles ({} bonds), surface {:.3} m, bulk density {:.0} kg/m³, generated in {:.0} s -> {}",
         a.soil,
