@@ -93,9 +93,9 @@ impl CellGrid {
             if total <= max_cells || (0..3).all(|a| domain.periodic[a]) {
                 break;
             }
-            for a in 0..3 {
-                if !domain.periodic[a] {
-                    cell[a] *= 1.25;
+            for (c, periodic) in cell.iter_mut().zip(domain.periodic) {
+                if !periodic {
+                    *c *= 1.25;
                 }
             }
         }
