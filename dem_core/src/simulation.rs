@@ -778,7 +778,7 @@ impl Simulation {
         let mut tris = Vec::new();
         // Per wall, a list per particle; merged below into particle-major order.
         let mut per_wall: Vec<Vec<(u32, u8, Vec<u32>)>> = Vec::new();
-        for (wi, w) in self.walls.iter().enumerate() {
+        for w in self.walls.iter() {
             let found: Vec<(u32, u8, Vec<u32>)> = match &w.shape {
                 WallShape::Plane { .. } => {
                     let (pt, nrm) = w.current_plane().expect("plane");
@@ -844,7 +844,6 @@ impl Simulation {
                         .collect()
                 }
             };
-            let _ = wi;
             per_wall.push(found);
         }
         // Merge into (particle, wall, shift) order, the order wall contacts are kept in.
@@ -1115,7 +1114,7 @@ impl Simulation {
         let law = self.law;
         let mats = &self.materials;
         let dt = self.dt;
-        let domain = &self.domain;
+        let shift_table = &self.shift_table;
         let walls = &self.walls;
         let max_gap = self.max_gap;
         let old = &self.wall_contacts;
@@ -1130,7 +1129,7 @@ impl Simulation {
                 for c in chunk {
                     let i = c.particle as usize;
                     let w = &walls[c.wall as usize];
-                    let shift = domain.image_shift(c.shift);
+                    let shift = shift_table[c.shift as usize];
                     let centre = p.pos[i] + shift;
                     let r = p.radius[i];
                     mesh_hits.clear();

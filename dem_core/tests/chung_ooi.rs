@@ -93,6 +93,25 @@ fn record_impact(
     panic!("contact did not end in {max_steps} steps");
 }
 
+/// Peak overlap, peak force and duration within 1 % of closed-form Hertz.
+fn assert_hertz(name: &str, imp: &Impact, (dmax, fmax, tc): (f64, f64, f64)) {
+    assert!(
+        rel(imp.max_overlap, dmax) < 0.01,
+        "{name} δmax {} vs {dmax}",
+        imp.max_overlap
+    );
+    assert!(
+        rel(imp.max_force, fmax) < 0.01,
+        "{name} Fmax {} vs {fmax}",
+        imp.max_force
+    );
+    assert!(
+        rel(imp.duration, tc) < 0.01,
+        "{name} tc {} vs {tc}",
+        imp.duration
+    );
+}
+
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
@@ -142,21 +161,7 @@ fn test1_elastic_normal_impact_of_two_spheres() {
             2.0 * r - (p.pos[0] - p.pos[1]).norm()
         };
         let imp = record_impact(&mut sim, ov, 1, 10_000);
-        assert!(
-            rel(imp.max_overlap, dmax) < 0.01,
-            "{name} δmax {} vs {dmax}",
-            imp.max_overlap
-        );
-        assert!(
-            rel(imp.max_force, fmax) < 0.01,
-            "{name} Fmax {} vs {fmax}",
-            imp.max_force
-        );
-        assert!(
-            rel(imp.duration, tc) < 0.01,
-            "{name} tc {} vs {tc}",
-            imp.duration
-        );
+        assert_hertz(name, &imp, (dmax, fmax, tc));
         // Elastic: the spheres leave with the speed they came with.
         let v = sim.particles.vel[sim.particles.index_of(1).unwrap()].x;
         assert!(rel(-v, 10.0) < 1e-3, "rebound speed {v}");
@@ -219,21 +224,7 @@ fn test2_elastic_impact_on_rigid_plane() {
             tc / 2000.0,
         );
         let imp = record_impact(&mut sim, |s| r - s.particles.pos[0].z, 1, 10_000);
-        assert!(
-            rel(imp.max_overlap, dmax) < 0.01,
-            "{name} δmax {} vs {dmax}",
-            imp.max_overlap
-        );
-        assert!(
-            rel(imp.max_force, fmax) < 0.01,
-            "{name} Fmax {} vs {fmax}",
-            imp.max_force
-        );
-        assert!(
-            rel(imp.duration, tc) < 0.01,
-            "{name} tc {} vs {tc}",
-            imp.duration
-        );
+        assert_hertz(name, &imp, (dmax, fmax, tc));
     }
 }
 
