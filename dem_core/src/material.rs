@@ -317,6 +317,15 @@ impl MaterialTable {
         &self.pairs[a as usize * self.materials.len() + b as usize]
     }
 
+    /// Changes the friction coefficient of pair (a, b) (both orders), e.g. for a friction that
+    /// varies with the operating point; other coefficients stay.
+    pub fn set_pair_friction(&mut self, a: u16, b: u16, friction: f64) {
+        let n = self.materials.len();
+        for (x, y) in [(a, b), (b, a)] {
+            self.pairs[x as usize * n + y as usize].friction = friction;
+        }
+    }
+
     /// Fails if two rigid materials are in the table and could meet.
     pub fn check_not_both_rigid(&self, a: u16, b: u16) -> Result<(), MaterialError> {
         let (ma, mb) = (&self.materials[a as usize], &self.materials[b as usize]);

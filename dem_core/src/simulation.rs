@@ -533,6 +533,157 @@ impl Simulation {
         w.update(self.time);
     }
 
+    /// Changes the friction coefficient of a material pair from the next step on.
+    pub fn set_pair_friction(&mut self, a: u16, b: u16, friction: f64) -> Result<(), SimError> {
+        if !(friction.is_finite() && friction >= 0.0) {
+            return Err(SimError::Config(format!(
+                "friction {friction} must be a finite number >= 0"
+            )));
+        }
+        if a as usize >= self.materials.len() || b as usize >= self.materials.len() {
+            return Err(SimError::Config(format!(
+                "material pair ({a}, {b}) does not exist: {} materials",
+                self.materials.len()
+            )));
+        }
+        self.materials.set_pair_friction(a, b, friction);
+        Ok(())
+    }
+
+    /// Replaces the contact law from the next step on (e.g. a cohesion scaled for a wetter
+    /// soil). The new law must be valid and act over no longer a gap than the old one, so the
+    /// neighbour lists stay complete; contact histories are kept.
+    pub fn set_law(&mut self, law: ContactLaw) -> Result<(), SimError> {
+        law.validate()
+            .map_err(|e| SimError::Config(e.to_string()))?;
+        let r_max = self.particles.max_radius().max(0.0);
+        let nm = self.materials.len() as u16;
+        let mut gap: f64 = 0.0;
+        for a in 0..nm {
+            for b in 0..nm {
+                gap = gap.max(law.max_gap(self.materials.pair(a, b), r_max));
+            }
+        }
+        if gap > self.max_gap * (1.0 + 1e-12) {
+            return Err(SimError::Config(format!(
+                "the new contact law acts across a gap of {gap:.3e} m, more than the {:.3e} m the neighbour lists were built for; build a new simulation",
+                self.max_gap
+            )));
+        }
+        self.law = law;
+        Ok(())
+    }
+
+    /// Removes the particles for which `remove(particles, index)` is true and adds `add`
+    /// (with `bonds` between particles by id, any of them new), between two steps. Kept
+    /// particles keep their contacts, histories and bonds; bonds and wall contacts of
+    /// removed particles go. New particles start with gravity as their only force, so their
+    /// first half-kick misses their contact forces (an error of half a step, once). Returns
+    /// (removed, added).
+    pub fn exchange_particles(
+        &mut self,
+        remove: impl Fn(&Particles, usize) -> bool,
+        add: &[ParticleInit],
+        bonds: &[(u64, u64, u16)],
+    ) -> Result<(usize, usize), SimError> {
+        let n = self.particles.len();
+        let keep: Vec<bool> = (0..n).map(|i| !remove(&self.particles, i)).collect();
+        let removed = keep.iter().filter(|&&k| !k).count();
+        if removed == 0 && add.is_empty() {
+            return Ok((0, 0));
+        }
+        let nmat = self.materials.len();
+        for p in add {
+            if p.material as usize >= nmat {
+                return Err(SimError::UnknownMaterial {
+                    id: p.id,
+                    material: p.material,
+                    count: nmat,
+                });
+            }
+            let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+            if !(p.radius.is_finite() && p.radius > 0.0 && finite(&p.pos) && finite(&p.vel)) {
+                return Err(SimError::BadParticle {
+                    id: p.id,
+                    why: "radius, position or velocity is not a finite (positive) number".into(),
+                });
+            }
+        }
+        for &(a, b, k) in bonds {
+            if k as usize >= self.bond_params.len() {
+                return Err(SimError::Config(format!(
+                    "bond {a}-{b} uses bond parameter set {k}, but only {} exist",
+                    self.bond_params.len()
+                )));
+            }
+        }
+        // Compact the kept particles to the front, remembering where each went.
+        const GONE: u32 = u32::MAX;
+        let order: Vec<u32> = (0..n as u32).filter(|&i| keep[i as usize]).collect();
+        let mut new_index = vec![GONE; n];
+        for (new, &old) in order.iter().enumerate() {
+            new_index[old as usize] = new as u32;
+        }
+        self.particles.permute(&order);
+        // Keep only pair histories between kept particles, in the form `rebuild` reads.
+        let pl = std::mem::take(&mut self.pairs);
+        let mut kept = PairList::default();
+        for k in 0..pl.j.len() {
+            let (a, b) = (new_index[pl.owner[k] as usize], new_index[pl.j[k] as usize]);
+            if a != GONE && b != GONE && pl.hist[k].steps > 0 {
+                kept.owner.push(a);
+                kept.j.push(b);
+                kept.hist.push(pl.hist[k]);
+            }
+        }
+        self.pairs = kept;
+        self.wall_contacts.retain_mut(|c| {
+            let a = new_index[c.particle as usize];
+            c.particle = a;
+            a != GONE
+        });
+        self.bonds.retain_mut(|b| {
+            let (i, j) = (new_index[b.i as usize], new_index[b.j as usize]);
+            b.i = i;
+            b.j = j;
+            i != GONE && j != GONE
+        });
+        let mats = self.materials.materials();
+        for p in add {
+            let density = mats[p.material as usize].density;
+            self.particles.push(*p, density);
+        }
+        let base = self.particles.len() - add.len();
+        for k in base..self.particles.len() {
+            self.particles.force[k] = self.gravity * self.particles.mass[k];
+        }
+        if !bonds.is_empty() {
+            let index: std::collections::HashMap<u64, u32> = self
+                .particles
+                .id
+                .iter()
+                .enumerate()
+                .map(|(k, &id)| (id, k as u32))
+                .collect();
+            for &(a, b, k) in bonds {
+                let (Some(&i), Some(&j)) = (index.get(&a), index.get(&b)) else {
+                    return Err(SimError::Config(format!(
+                        "bond between particles {a} and {b}: no particle has one of these ids"
+                    )));
+                };
+                self.bonds.push(BondEntry {
+                    i,
+                    j,
+                    params: k,
+                    state: BondState::default(),
+                });
+            }
+        }
+        // The kept histories now refer to current indices, as `rebuild` expects.
+        self.rebuild()?;
+        Ok((removed, add.len()))
+    }
+
     /// Load on wall `k` during the last step.
     pub fn wall_load(&self, k: usize) -> WallLoad {
         self.walls[k].load

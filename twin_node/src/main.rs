@@ -6,6 +6,9 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod bin_cmd;
 mod calibrate;
+mod plant_setup;
+mod run_cmd;
+mod runtime;
 mod scene_run;
 
 /// The harvester-twin digital twin of a vibrating root-tuber digging shovel.
@@ -21,6 +24,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Run the digital twin live (default: clay, fork shovel, 200 mm, 9.75 Hz, 2 km/h, twin preset).
+    Run(run_cmd::RunArgs),
     /// Run a DEM scene file offline (or the built-in demo scene), writing its outputs.
     Sim(scene_run::SimArgs),
     /// Benchmarks of `bench-case.md`: particle-steps per second, memory, case-B blade force.
@@ -38,6 +43,7 @@ fn main() -> Result<()> {
         .with_writer(std::io::stderr)
         .init();
     match cli.command {
+        Command::Run(a) => run_cmd::run(a),
         Command::Sim(a) => scene_run::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Calibrate(a) => calibrate::run(a),

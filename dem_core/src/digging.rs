@@ -1,0 +1,752 @@
+//! The vibrating shovel digging through a soil that never ends: a periodic strip of the
+//! full-width tool in a window of soil that travels with the harvester.
+//!
+//! # How the soil never ends
+//! Fresh soil is a settled **tile** ([`FreshSoil`]): a bin of the strip's width, periodic in x
+//! and y, generated once (layered, compacted, settled; [`crate::soil_bin`]). The simulation is
+//! in the ground frame: the soil lies still and the tool moves forward. Whenever the cutting
+//! edge comes within `ahead` of the front of the soil, another copy of the tile is laid at the
+//! front; because the tile is periodic in x, each copy continues the previous one grain for
+//! grain. In the same exchange the soil more than `behind` behind the rear lip (dug, lifted,
+//! dropped) is taken out. The soil face at the front is held by an end wall (as a soil bin's
+//! end wall) that moves to the new front with each tile, so the face cannot slump into the
+//! space of the next copy. The window therefore holds between `ahead + tool + behind` and one
+//! tile more, at any speed and for any duration, and the forces are statistically steady.
+//!
+//! # Strip and scaling
+//! The strip is periodic across y with a width that is a whole number of the tool's periods
+//! (two tine pitches for the fork); forces and torques are scaled to the working width by
+//! `working_width / strip_width`. The error of that scaling against a wider strip is measured
+//! by `twin predict --strip-width`.
+//!
+//! # Frame
+//! As [`crate::shovel`]: x travel, y across, z up, undisturbed surface at z = 0. At t = 0 the
+//! cutting edge is at x = 0; soil overlapping the tool there is removed (the tool starts
+//! embedded, and the first `warmup` seconds of a run are a transient).
+
+use crate::bond::ParallelBond;
+use crate::contact::{CohesionModel, ContactLaw};
+use crate::domain::Domain;
+use crate::material::MaterialTable;
+use crate::particles::{ParticleInit, Particles};
+use crate::shovel::{ShovelError, ShovelMesh, ShovelSpec};
+use crate::simulation::{SimError, Simulation, SimulationBuilder, TimeStep};
+use crate::soil_bin::{BinError, Layer, SoilBin, SoilBinSpec};
+use crate::soils::{MaterialSet, MaterialSetError};
+use crate::vibration::{ShovelMotion, VibrationMechanism};
+use crate::wall::Wall;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+type Vec3 = Vector3<f64>;
+
+/// Radius at which the shipped material sets are calibrated, m; larger base radii use the
+/// coarse-graining rule of [`ContactLaw::coarse_grained`] with k = base / this.
+pub const CALIBRATION_RADIUS: f64 = 0.01;
+
+/// Errors setting up or running a digging strip.
+#[derive(Debug, thiserror::Error)]
+pub enum DiggingError {
+    /// Bad parameter.
+    #[error("digging strip: {0}")]
+    Invalid(String),
+    /// Unknown soil or bad material set.
+    #[error(transparent)]
+    Soil(#[from] MaterialSetError),
+    /// Bad material table.
+    #[error(transparent)]
+    Material(#[from] crate::material::MaterialError),
+    /// Bad shovel.
+    #[error(transparent)]
+    Shovel(#[from] ShovelError),
+    /// Soil tile generation failed.
+    #[error(transparent)]
+    Bin(#[from] BinError),
+    /// The engine failed.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+/// Everything that defines a digging strip.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct DiggingSpec {
+    /// Shipped soil: `clay` or `sandy-loam`.
+    pub soil: String,
+    /// The shovel (full-width spec; the strip is cut from it).
+    pub shovel: ShovelSpec,
+    /// Strip width, m (`None`: two periods of the tool, or 0.2 m for a tool uniform in y).
+    pub strip_width: Option<f64>,
+    /// Base particle radius, m; radii are base × U(radius_scale).
+    pub base_radius: f64,
+    /// Radius scale range.
+    pub radius_scale: [f64; 2],
+    /// Soil thickness above the floor, m (must exceed the digging depth).
+    pub bed_depth: f64,
+    /// Length of the fresh-soil tile, m.
+    pub tile_length: f64,
+    /// Soil kept ahead of the cutting edge, m.
+    pub ahead: f64,
+    /// Soil kept behind the rear lip, m.
+    pub behind: f64,
+    /// Target bulk density of the fresh soil, kg/m³ (`None`: as settled).
+    pub bulk_density: Option<f64>,
+    /// Time step as a fraction of the Rayleigh time.
+    pub rayleigh_fraction: f64,
+    /// Longest settling phase of the tile generation, s.
+    pub max_settle_s: f64,
+    /// Seed of the tile's packing.
+    pub seed: u64,
+    /// Lowest restitution of any pair (`None`: as the material set). With the hysteretic
+    /// law the unloading stiffness is K1/e², so the soil–steel e = 0.05 makes it 400 K1 and
+    /// the time step 20 × smaller than the loading branch needs; a floor of 0.2 (K2 ≤ 25 K1)
+    /// keeps the contact almost plastic (96 % instead of 99.75 % of the impact energy lost)
+    /// at a 4 × larger step. The twin preset uses it; the reference preset does not.
+    pub min_restitution: Option<f64>,
+    /// Vibration mechanism (its pivot is set from the shovel's pin).
+    pub mechanism: VibrationMechanism,
+}
+
+impl Default for DiggingSpec {
+    fn default() -> Self {
+        Self {
+            soil: "clay".into(),
+            shovel: ShovelSpec::fork(),
+            strip_width: None,
+            base_radius: 0.02,
+            radius_scale: [0.8, 1.2],
+            bed_depth: 0.3,
+            tile_length: 0.2,
+            ahead: 0.15,
+            behind: 0.1,
+            bulk_density: Some(1500.0),
+            rayleigh_fraction: 0.25,
+            max_settle_s: 1.0,
+            seed: 1,
+            min_restitution: None,
+            mechanism: VibrationMechanism::default(),
+        }
+    }
+}
+
+impl DiggingSpec {
+    /// Strip width actually used, m.
+    pub fn strip_width(&self) -> f64 {
+        self.strip_width
+            .unwrap_or_else(|| self.shovel.y_period().map_or(0.2, |p| 2.0 * p))
+    }
+
+    /// Checks the parameters, naming the first bad one.
+    pub fn validate(&self) -> Result<(), DiggingError> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(DiggingError::Invalid(format!(
+                    "{name} = {v} must be a positive number"
+                )))
+            }
+        };
+        pos("base_radius", self.base_radius)?;
+        pos("bed_depth", self.bed_depth)?;
+        pos("tile_length", self.tile_length)?;
+        pos("ahead", self.ahead)?;
+        pos("behind", self.behind)?;
+        pos("rayleigh_fraction", self.rayleigh_fraction)?;
+        pos("strip_width", self.strip_width())?;
+        let r_max = self.base_radius * self.radius_scale[1];
+        if self.bed_depth < self.shovel.depth + 2.0 * r_max {
+            return Err(DiggingError::Invalid(format!(
+                "bed_depth {} m must exceed the digging depth {} m by two particle radii ({:.3} m)",
+                self.bed_depth,
+                self.shovel.depth,
+                2.0 * r_max
+            )));
+        }
+        if self.strip_width() < 4.0 * r_max {
+            return Err(DiggingError::Invalid(format!(
+                "strip width {} m is under four particle radii ({:.3} m): widen the strip or use smaller particles",
+                self.strip_width(),
+                4.0 * r_max
+            )));
+        }
+        if self.tile_length < 4.0 * r_max {
+            return Err(DiggingError::Invalid(format!(
+                "tile_length {} m is under four particle radii",
+                self.tile_length
+            )));
+        }
+        self.shovel.validate()?;
+        Ok(())
+    }
+
+    /// The material set, with the contact law coarse-grained to this base radius.
+    pub fn materials(&self) -> Result<(MaterialSet, ContactLaw), DiggingError> {
+        let mut set = MaterialSet::builtin(&self.soil)?;
+        if let Some(e) = self.min_restitution {
+            for m in &mut set.materials {
+                m.defaults.restitution = m.defaults.restitution.max(e);
+            }
+            for p in &mut set.pairs {
+                p.coefficients.restitution = p.coefficients.restitution.max(e);
+            }
+        }
+        let k = (self.base_radius / CALIBRATION_RADIUS).max(1.0);
+        let law = set.contact.coarse_grained(k);
+        Ok((set, law))
+    }
+}
+
+/// A settled soil tile, periodic in x and y, surface at z = 0.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FreshSoil {
+    /// Length along x, m (the tile repeats with this period).
+    pub length: f64,
+    /// Width along y, m.
+    pub width: f64,
+    /// z of the floor, m (negative).
+    pub floor_z: f64,
+    /// Particles at rest, x in [0, length), y in [−width/2, width/2).
+    pub particles: Vec<ParticleInit>,
+    /// Bonded pairs (plants), by id.
+    pub bonds: Vec<(u64, u64)>,
+    /// Bulk density of the settled tile, kg/m³.
+    pub bulk_density: f64,
+}
+
+impl FreshSoil {
+    /// Generates the tile of a spec (layered rain, compaction, settling).
+    pub fn generate(spec: &DiggingSpec) -> Result<Self, DiggingError> {
+        spec.validate()?;
+        let (set, law) = spec.materials()?;
+        let table = set.table()?;
+        let soil = table.id("soil").ok_or_else(|| {
+            DiggingError::Invalid(format!("soil '{}' has no 'soil' material", spec.soil))
+        })?;
+        let bin = SoilBinSpec {
+            length: spec.tile_length,
+            width: spec.strip_width(),
+            layers: vec![Layer {
+                material: soil,
+                thickness: spec.bed_depth,
+            }],
+            base_radius: spec.base_radius,
+            scale: spec.radius_scale,
+            target_bulk_density: spec.bulk_density,
+            periodic: [true, true],
+            seed: spec.seed,
+            rest_tolerance: 1e-3,
+            max_settle_s: spec.max_settle_s,
+            crop: None,
+        }
+        .generate(law, &table)?;
+        Ok(Self::from_bin(&bin))
+    }
+
+    /// A tile from a generated periodic bin: surface moved to z = 0, centred on y = 0.
+    pub fn from_bin(bin: &SoilBin) -> Self {
+        let shift = Vec3::new(0.0, -0.5 * bin.width, -bin.surface);
+        let particles = bin
+            .particles
+            .iter()
+            .map(|p| ParticleInit {
+                pos: p.pos + shift,
+                vel: Vec3::zeros(),
+                omega: Vec3::zeros(),
+                ..*p
+            })
+            .collect();
+        Self {
+            length: bin.length,
+            width: bin.width,
+            floor_z: -bin.surface,
+            particles,
+            bonds: bin.bonds.clone(),
+            bulk_density: bin.bulk_density,
+        }
+    }
+
+    /// Saves the tile (the soil-bin text format).
+    pub fn to_text(&self) -> String {
+        SoilBin {
+            length: self.length,
+            width: self.width,
+            periodic: [true, true],
+            surface: -self.floor_z,
+            bulk_density: self.bulk_density,
+            particles: self
+                .particles
+                .iter()
+                .map(|p| ParticleInit {
+                    pos: p.pos - Vec3::new(0.0, -0.5 * self.width, self.floor_z),
+                    ..*p
+                })
+                .collect(),
+            bonds: self.bonds.clone(),
+        }
+        .to_text()
+    }
+
+    /// Reads a saved tile.
+    pub fn from_text(text: &str) -> Result<Self, DiggingError> {
+        let bin = SoilBin::from_text(text)?;
+        if bin.periodic != [true, true] {
+            return Err(DiggingError::Invalid(
+                "a fresh-soil tile must be periodic in x and y".into(),
+            ));
+        }
+        Ok(Self::from_bin(&bin))
+    }
+}
+
+/// Force and torque on the tool, scaled to the full working width.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ToolLoad {
+    /// Draught: horizontal force resisting forward motion, N (= −F_x).
+    pub draught_n: f64,
+    /// Vertical force on the tool, N (+ up).
+    pub vertical_n: f64,
+    /// Lateral force, N (+y).
+    pub lateral_n: f64,
+    /// Torque about the pin, y component, N m (+ lifts the tip... right-handed about +y).
+    pub torque_nm: f64,
+}
+
+/// A grid over the x–z section behind (or around) the tool, full strip width.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SectionGrid {
+    /// x of the first cell's lower edge, tool frame (cutting edge at 0), m.
+    pub x0: f64,
+    /// z of the first cell's lower edge, m.
+    pub z0: f64,
+    /// Cell size, m.
+    pub cell: f64,
+    /// Cells along x.
+    pub nx: usize,
+    /// Cells along z.
+    pub nz: usize,
+    /// Values, x fastest.
+    pub values: Vec<f64>,
+    /// Second component (velocity fields: v_z), empty otherwise.
+    pub values_z: Vec<f64>,
+}
+
+/// The digging strip: engine, tool and the travelling soil window.
+#[derive(Debug)]
+pub struct DiggingStrip {
+    sim: Simulation,
+    tool: usize,
+    front: usize,
+    motion: ShovelMotion,
+    tile: FreshSoil,
+    shovel: ShovelMesh,
+    spec: DiggingSpec,
+    law: ContactLaw,
+    /// x where the next tile copy starts, m.
+    front_x: f64,
+    next_id: u64,
+    scale: f64,
+    soil: u16,
+    steel: u16,
+    soil_steel_friction: f64,
+    exchanges: u64,
+    removed: u64,
+}
+
+impl DiggingStrip {
+    /// Builds the strip on a tile, with the tool moving as `motion` (its mechanism's pivot is
+    /// replaced by the shovel's pin).
+    pub fn new(
+        spec: &DiggingSpec,
+        tile: FreshSoil,
+        mut motion: ShovelMotion,
+    ) -> Result<Self, DiggingError> {
+        spec.validate()?;
+        let width = spec.strip_width();
+        if (tile.width - width).abs() > 1e-9 {
+            return Err(DiggingError::Invalid(format!(
+                "the soil tile is {} m wide but the strip is {width} m: generate a tile for this strip",
+                tile.width
+            )));
+        }
+        let (set, law) = spec.materials()?;
+        let table: MaterialTable = set.table()?;
+        let soil = table.id("soil").ok_or_else(|| {
+            DiggingError::Invalid(format!("soil '{}' has no 'soil' material", spec.soil))
+        })?;
+        let steel = table.id("steel").ok_or_else(|| {
+            DiggingError::Invalid(format!("soil '{}' has no 'steel' material", spec.soil))
+        })?;
+        let mut shovel_spec = spec.shovel.clone();
+        shovel_spec.edge_x = 0.0;
+        let shovel = shovel_spec.strip(width)?;
+        motion.mechanism.pivot = [shovel.pivot.x, shovel.pivot.y, shovel.pivot.z];
+        let soil_steel_friction = table.pair(soil, steel).friction;
+        let x_back = shovel.rear_x - spec.behind;
+        let front_target = spec.ahead;
+        // Tile copies from behind the tool to `ahead` in front of the edge.
+        let mut particles = Vec::new();
+        let mut bonds = Vec::new();
+        let mut next_id = 0u64;
+        let mut x = (x_back / tile.length).floor() * tile.length;
+        while x < front_target {
+            let (p, b) = tile_copy(&tile, x, &mut next_id);
+            particles.extend(p);
+            bonds.extend(b);
+            x += tile.length;
+        }
+        // Carve out the tool's starting position, with clearance.
+        let tool_mesh = &shovel.mesh;
+        particles.retain(|p: &ParticleInit| {
+            p.pos.x >= x_back && !touches_mesh(tool_mesh, &p.pos, p.radius * 1.05)
+        });
+        let kept: std::collections::HashSet<u64> = particles.iter().map(|p| p.id).collect();
+        bonds.retain(|(a, b)| kept.contains(a) && kept.contains(b));
+        let domain = Domain {
+            lo: [x_back - 0.5, -0.5 * width, tile.floor_z - 0.1],
+            hi: [front_target + tile.length + 0.5, 0.5 * width, 1.0],
+            periodic: [false, true, false],
+        };
+        let mut b = SimulationBuilder::new(table, law, domain)
+            .particles(particles)
+            .time_step(TimeStep::RayleighFraction(spec.rayleigh_fraction))
+            .wall(Wall::plane(
+                "floor",
+                Vec3::new(0.0, 0.0, tile.floor_z),
+                Vec3::z(),
+                steel,
+            ))
+            .wall(Wall::new(
+                "front",
+                crate::wall::WallShape::Plane {
+                    point: Vec3::zeros(),
+                    normal: -Vec3::x(),
+                },
+                steel,
+                Some(Box::new(front_at(x))),
+            ))
+            .wall(Wall::mesh(
+                "shovel",
+                shovel.mesh.clone(),
+                steel,
+                Some(Box::new(motion)),
+            ));
+        if !bonds.is_empty() {
+            let bp: ParallelBond = set.bonds.ok_or_else(|| {
+                DiggingError::Invalid("tile has bonds but the soil has no bond parameters".into())
+            })?;
+            let k = (spec.base_radius / CALIBRATION_RADIUS).max(1.0);
+            b = b.bonds(bp.coarse_grained(k), bonds);
+        }
+        let sim = b.build()?;
+        let tool = sim.wall_index("shovel").expect("shovel wall");
+        let front = sim.wall_index("front").expect("front wall");
+        Ok(Self {
+            sim,
+            tool,
+            front,
+            motion,
+            tile,
+            scale: spec.shovel.working_width / width,
+            shovel,
+            spec: spec.clone(),
+            law,
+            front_x: x,
+            next_id,
+            soil,
+            steel,
+            soil_steel_friction,
+            exchanges: 0,
+            removed: 0,
+        })
+    }
+
+    /// The engine (read-only: particles, stats, energy).
+    pub fn simulation(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// The tool's built strip mesh and reference points (tool frame at t = 0).
+    pub fn shovel(&self) -> &ShovelMesh {
+        &self.shovel
+    }
+
+    /// The spec this strip was built from.
+    pub fn spec(&self) -> &DiggingSpec {
+        &self.spec
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.sim.time()
+    }
+
+    /// Time step, s.
+    pub fn dt(&self) -> f64 {
+        self.sim.dt()
+    }
+
+    /// The tool's current motion segment.
+    pub fn motion(&self) -> &ShovelMotion {
+        &self.motion
+    }
+
+    /// Force scale from strip to working width.
+    pub fn width_scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// Soil-window exchanges so far and particles removed by them.
+    pub fn exchanges(&self) -> (u64, u64) {
+        (self.exchanges, self.removed)
+    }
+
+    /// New speed (m/s) and frequency (Hz) targets from now on; the motion stays continuous.
+    pub fn retarget(&mut self, speed_ms: f64, frequency_hz: f64) {
+        let t = self.sim.time();
+        self.motion = self.motion.retarget(t, speed_ms, frequency_hz);
+        self.sim
+            .set_wall_kinematics(self.tool, Some(Box::new(self.motion)));
+    }
+
+    /// Scales the soil–steel friction of the material set by `factor` from the next step.
+    pub fn set_soil_steel_friction_factor(&mut self, factor: f64) -> Result<(), DiggingError> {
+        let mu = self.soil_steel_friction * factor;
+        self.sim.set_pair_friction(self.soil, self.steel, mu)?;
+        Ok(())
+    }
+
+    /// Scales the soil's cohesion (energy density or surface energy) by `scale`.
+    pub fn set_cohesion_scale(&mut self, scale: f64) -> Result<(), DiggingError> {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(DiggingError::Invalid(format!(
+                "cohesion scale {scale} must be positive"
+            )));
+        }
+        let mut law = self.law;
+        match &mut law.cohesion {
+            CohesionModel::None => {}
+            CohesionModel::Linear(c) => c.energy_density *= scale,
+            CohesionModel::Jkr(j) => j.surface_energy *= scale,
+        }
+        self.sim.set_law(law)?;
+        Ok(())
+    }
+
+    /// x of the cutting edge now (ground frame), m.
+    pub fn edge_x(&self) -> f64 {
+        self.motion.at(self.sim.time()).0
+    }
+
+    /// One engine step, then the soil exchange when it is due.
+    pub fn step(&mut self) -> Result<(), DiggingError> {
+        self.sim.step()?;
+        let edge = self.edge_x();
+        if edge + self.spec.ahead > self.front_x {
+            self.exchange(edge)?;
+        }
+        Ok(())
+    }
+
+    fn exchange(&mut self, edge: f64) -> Result<(), DiggingError> {
+        let mut add = Vec::new();
+        let mut bonds = Vec::new();
+        while edge + self.spec.ahead > self.front_x {
+            let (p, b) = tile_copy(&self.tile, self.front_x, &mut self.next_id);
+            add.extend(p);
+            bonds.extend(b.into_iter().map(|(a, b)| (a, b, 0u16)));
+            self.front_x += self.tile.length;
+        }
+        // The end wall that holds the soil face moves to the new front with the new tile.
+        self.sim
+            .set_wall_kinematics(self.front, Some(Box::new(front_at(self.front_x))));
+        let x_back = edge + self.shovel.rear_x - self.spec.behind;
+        let floor = self.tile.floor_z - 0.05;
+        let x_far = self.front_x + 0.5;
+        let remove = move |p: &Particles, i: usize| {
+            let x = p.pos[i];
+            x.x < x_back || x.z < floor || x.x > x_far || x.z > 2.0
+        };
+        let (r, _) = self.sim.exchange_particles(remove, &add, &bonds)?;
+        self.exchanges += 1;
+        self.removed += r as u64;
+        Ok(())
+    }
+
+    /// Force and torque on the tool in the last step, scaled to the working width.
+    pub fn load(&self) -> ToolLoad {
+        let l = self.sim.wall_load(self.tool);
+        ToolLoad {
+            draught_n: -l.force.x * self.scale,
+            vertical_n: l.force.z * self.scale,
+            lateral_n: l.force.y * self.scale,
+            torque_nm: l.torque.y * self.scale,
+        }
+    }
+
+    /// Mass flow of soil moved to the rear of the shovel, kg/s over the working width: the
+    /// rearward (ground-frame) momentum of the soil in a slab just behind the rear lip,
+    /// above the undisturbed surface level minus the depth, divided by the slab length.
+    pub fn translocation_rate(&self) -> f64 {
+        let edge = self.edge_x();
+        let rear = edge + self.shovel.rear_x;
+        let slab = 0.1;
+        let p = &self.sim.particles;
+        let mut flux = 0.0;
+        for i in 0..p.len() {
+            let x = p.pos[i];
+            if x.x <= rear && x.x > rear - slab && x.z > self.shovel.lowest_z {
+                flux += p.mass[i] * (-p.vel[i].x).max(0.0);
+            }
+        }
+        flux / slab * self.scale
+    }
+
+    /// Bulk density on an x–z grid behind the rear lip (`nx` cells of `cell` m rearward,
+    /// from the floor to the surface), kg/m³; x in the tool frame.
+    pub fn bulk_density_behind(&self, cell: f64, nx: usize) -> SectionGrid {
+        let edge = self.edge_x();
+        let x0 = self.shovel.rear_x - cell * nx as f64;
+        let z0 = self.tile.floor_z;
+        let nz = ((-z0) / cell).ceil().max(1.0) as usize;
+        let mut v = vec![0.0; nx * nz];
+        let p = &self.sim.particles;
+        for i in 0..p.len() {
+            let x = p.pos[i].x - edge;
+            let z = p.pos[i].z;
+            let (cx, cz) = (((x - x0) / cell).floor(), ((z - z0) / cell).floor());
+            if cx >= 0.0 && cz >= 0.0 && (cx as usize) < nx && (cz as usize) < nz {
+                v[cz as usize * nx + cx as usize] += p.mass[i];
+            }
+        }
+        let vol = cell * cell * self.tile.width;
+        v.iter_mut().for_each(|m| *m /= vol);
+        SectionGrid {
+            x0,
+            z0,
+            cell,
+            nx,
+            nz,
+            values: v,
+            values_z: Vec::new(),
+        }
+    }
+
+    /// Mean bulk density behind the tool over the dug layer (from the cutting-edge depth to
+    /// the surface, `length` m behind the rear lip), kg/m³.
+    pub fn mean_bulk_density_behind(&self, length: f64) -> f64 {
+        let edge = self.edge_x();
+        let (x1, x0) = (
+            edge + self.shovel.rear_x,
+            edge + self.shovel.rear_x - length,
+        );
+        let (z0, z1) = (self.shovel.lowest_z, 0.0);
+        let p = &self.sim.particles;
+        let mut m = 0.0;
+        for i in 0..p.len() {
+            let x = p.pos[i];
+            if x.x > x0 && x.x <= x1 && x.z > z0 && x.z <= z1 {
+                m += p.mass[i];
+            }
+        }
+        m / (length * (z1 - z0) * self.tile.width)
+    }
+
+    /// Mean soil velocity (ground frame) on an x–z grid around the tool, m/s (v_x in
+    /// `values`, v_z in `values_z`; empty cells 0); x in the tool frame.
+    pub fn velocity_field(&self, cell: f64) -> SectionGrid {
+        let edge = self.edge_x();
+        let x0 = self.shovel.rear_x - self.spec.behind;
+        let x1 = self.spec.ahead;
+        let z0 = self.tile.floor_z;
+        let z1 = 0.3;
+        let nx = ((x1 - x0) / cell).ceil().max(1.0) as usize;
+        let nz = ((z1 - z0) / cell).ceil().max(1.0) as usize;
+        let mut vx = vec![0.0; nx * nz];
+        let mut vz = vec![0.0; nx * nz];
+        let mut m = vec![0.0; nx * nz];
+        let p = &self.sim.particles;
+        for i in 0..p.len() {
+            let x = p.pos[i].x - edge;
+            let z = p.pos[i].z;
+            let (cx, cz) = (((x - x0) / cell).floor(), ((z - z0) / cell).floor());
+            if cx >= 0.0 && cz >= 0.0 && (cx as usize) < nx && (cz as usize) < nz {
+                let k = cz as usize * nx + cx as usize;
+                vx[k] += p.mass[i] * p.vel[i].x;
+                vz[k] += p.mass[i] * p.vel[i].z;
+                m[k] += p.mass[i];
+            }
+        }
+        for k in 0..m.len() {
+            if m[k] > 0.0 {
+                vx[k] /= m[k];
+                vz[k] /= m[k];
+            }
+        }
+        SectionGrid {
+            x0,
+            z0,
+            cell,
+            nx,
+            nz,
+            values: vx,
+            values_z: vz,
+        }
+    }
+
+    /// Bulk density of the fresh soil, kg/m³.
+    pub fn fresh_bulk_density(&self) -> f64 {
+        self.tile.bulk_density
+    }
+}
+
+/// Placement of the front end wall at x.
+fn front_at(x: f64) -> crate::motion::LinearSegment {
+    crate::motion::LinearSegment {
+        t0: 0.0,
+        offset: Vec3::new(x, 0.0, 0.0),
+        velocity: Vec3::zeros(),
+    }
+}
+
+/// A copy of the tile starting at x, with fresh ids.
+fn tile_copy(tile: &FreshSoil, x: f64, next_id: &mut u64) -> (Vec<ParticleInit>, Vec<(u64, u64)>) {
+    let base = *next_id;
+    let mut map = std::collections::HashMap::with_capacity(tile.particles.len());
+    let p: Vec<ParticleInit> = tile
+        .particles
+        .iter()
+        .enumerate()
+        .map(|(k, q)| {
+            let id = base + k as u64;
+            map.insert(q.id, id);
+            ParticleInit {
+                id,
+                pos: q.pos + Vec3::new(x, 0.0, 0.0),
+                ..*q
+            }
+        })
+        .collect();
+    *next_id = base + tile.particles.len() as u64;
+    let b = tile
+        .bonds
+        .iter()
+        .filter_map(|(a, b)| Some((*map.get(a)?, *map.get(b)?)))
+        .collect();
+    (p, b)
+}
+
+/// Whether a sphere at `c` of radius `r` touches the mesh (periodic images ignored: used for
+/// the initial carving only).
+fn touches_mesh(mesh: &crate::mesh::TriMesh, c: &Vec3, r: f64) -> bool {
+    let v = mesh.vertices();
+    mesh.triangles().iter().any(|t| {
+        let (q, _) = crate::mesh::closest_point_on_triangle(
+            *c,
+            v[t[0] as usize],
+            v[t[1] as usize],
+            v[t[2] as usize],
+        );
+        (q - c).norm_squared() < r * r
+    })
+}

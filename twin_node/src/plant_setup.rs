@@ -1,0 +1,111 @@
+//! Command-line selection of the plant (soil, shovel, depth, preset, effects), shared by
+//! `twin run`, `twin predict`, `twin replay --drive` and `twin gap`, so they all build the
+//! same plant from the same arguments.
+
+use anyhow::{Context, Result};
+use dem_core::digging::FreshSoil;
+use dem_core::plant::{Effects, Plant, PlantConfig, PlcConfig, Preset, Setpoints};
+use dem_core::shovel::ShovelSpec;
+use std::path::PathBuf;
+
+/// Which plant to simulate.
+#[derive(clap::Args, Debug, Clone)]
+pub struct PlantArgs {
+    /// Soil: clay or sandy-loam.
+    #[arg(long, default_value = "clay")]
+    pub soil: String,
+    /// Shovel: fork or s-shaped.
+    #[arg(long, default_value = "fork")]
+    pub shovel: String,
+    /// Digging depth, m.
+    #[arg(long, default_value_t = 0.2)]
+    pub depth: f64,
+    /// Fidelity preset: twin (coarse, live) or reference (fine, offline).
+    #[arg(long, default_value = "twin")]
+    pub preset: String,
+    /// Seed of the soil packing.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Vibration amplitude at the cutting edge, m (default: the calibrated value).
+    #[arg(long)]
+    pub amplitude: Option<f64>,
+    /// TOML file with unmodelled effects to switch on (`[friction_reduction]`, ...).
+    #[arg(long)]
+    pub effects: Option<PathBuf>,
+}
+
+/// Calibrated vibration amplitude at the cutting edge, m (see `docs/calibration/clay.md`).
+pub const CALIBRATED_AMPLITUDE_M: f64 = 0.011;
+
+/// Distance from the pin to the cutting edge of the default shovels, m (0.45 m behind and
+/// 0.30 + 0.20 m above it).
+const PIN_TO_EDGE_M: f64 = 0.673;
+
+impl PlantArgs {
+    /// The shovel spec.
+    pub fn shovel_spec(&self) -> Result<ShovelSpec> {
+        let mut s = match self.shovel.as_str() {
+            "fork" => ShovelSpec::fork(),
+            "s-shaped" | "s" | "s_shaped" => ShovelSpec::s_shaped(),
+            other => anyhow::bail!("unknown shovel '{other}': use 'fork' or 's-shaped'"),
+        };
+        if !(self.depth.is_finite() && self.depth > 0.02 && self.depth <= 0.35) {
+            anyhow::bail!(
+                "depth {} m is out of range: the harvester digs 0.02 to 0.35 m deep",
+                self.depth
+            );
+        }
+        s.depth = self.depth;
+        Ok(s)
+    }
+
+    /// The plant configuration starting at these setpoints.
+    pub fn config(&self, initial: Setpoints, plc: PlcConfig) -> Result<PlantConfig> {
+        let preset = Preset::from_name(&self.preset)?;
+        let mut digging = preset.digging_spec(&self.soil, self.shovel_spec()?);
+        digging.seed = self.seed;
+        let a = self.amplitude.unwrap_or(CALIBRATED_AMPLITUDE_M);
+        if !(a.is_finite() && (0.0..=0.03).contains(&a)) {
+            anyhow::bail!("amplitude {a} m is out of range: 0 to 0.03 m");
+        }
+        // Split the tip amplitude as the default mechanism does: 6/11 strike, 5/11 rotation.
+        digging.mechanism.strike_amplitude = a * 6.0 / 11.0;
+        digging.mechanism.rotation_amplitude = a * 5.0 / 11.0 / PIN_TO_EDGE_M;
+        let effects = match &self.effects {
+            None => Effects::default(),
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading effects file {}", p.display()))?;
+                toml::from_str(&text)
+                    .with_context(|| format!("parsing effects file {}", p.display()))?
+            }
+        };
+        let cfg = PlantConfig {
+            digging,
+            plc,
+            effects,
+            initial,
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Builds the plant (generating its soil tile).
+    pub fn build(&self, initial: Setpoints, plc: PlcConfig) -> Result<Plant> {
+        let cfg = self.config(initial, plc)?;
+        build_plant(cfg)
+    }
+}
+
+/// Builds a plant from a configuration, generating the fresh-soil tile.
+pub fn build_plant(cfg: PlantConfig) -> Result<Plant> {
+    let t0 = std::time::Instant::now();
+    let tile = FreshSoil::generate(&cfg.effective_digging()).context("generating the soil tile")?;
+    tracing::info!(
+        "soil tile: {} particles, {:.0} kg/m³, {:.1} s",
+        tile.particles.len(),
+        tile.bulk_density,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(Plant::new(cfg, tile)?)
+}

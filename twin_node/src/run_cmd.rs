@@ -1,0 +1,128 @@
+//! `twin run`: the digital twin live: the plant in real-time-scaled mode, with its adapters
+//! (ROS 2 node, CAN bridge, recorder) attached to the runtime.
+
+use crate::plant_setup::PlantArgs;
+use crate::runtime::{self, RuntimeConfig, TimeScale, TwinEvent};
+use anyhow::Result;
+use dem_core::plant::{PlcConfig, Setpoints};
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+/// Arguments of `twin run`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub plant: PlantArgs,
+    /// Initial vibration frequency setpoint, Hz (0 = off).
+    #[arg(long, default_value_t = 9.75)]
+    pub frequency: f64,
+    /// Initial forward speed setpoint, km/h.
+    #[arg(long, default_value_t = 2.0)]
+    pub speed: f64,
+    /// Simulated seconds per wall second (1 = real time), or `max`.
+    #[arg(long, default_value = "1")]
+    pub time_scale: TimeScale,
+    /// PLC cycle, s of simulated time.
+    #[arg(long, default_value_t = 0.1)]
+    pub plc_period: f64,
+    /// Stop after this many simulated seconds (default: run until SIGINT/SIGTERM).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Node namespace.
+    #[arg(long, default_value = "/harvester")]
+    pub namespace: String,
+    /// DDS discovery range: localhost (default, as ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
+    /// or subnet. The environment variable is honoured when the flag is absent.
+    #[arg(long, env = "ROS_AUTOMATIC_DISCOVERY_RANGE")]
+    pub discovery: Option<String>,
+    /// Run without the ROS 2 node (plant and console only).
+    #[arg(long)]
+    pub no_ros: bool,
+    /// Mirror the PLC frames on this SocketCAN interface.
+    #[arg(long)]
+    pub can: Option<String>,
+    /// Record every twin topic to this rosbag2 directory.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Print one status line per wall second to stdout (default on a terminal).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Runs the twin until the duration ends or a signal arrives.
+pub fn run(a: RunArgs) -> Result<()> {
+    let initial = Setpoints {
+        frequency_hz: a.frequency,
+        speed_kmh: a.speed,
+    }
+    .validate()?;
+    let plc = PlcConfig {
+        cycle_s: a.plc_period,
+        ..PlcConfig::default()
+    };
+    let plant = a.plant.build(initial, plc)?;
+    tracing::info!(
+        "plant ready: {} particles, dt {:.3e} s; time scale {}",
+        plant.strip().simulation().particles.len(),
+        plant.dt(),
+        a.time_scale
+    );
+    let handle = runtime::spawn(
+        plant,
+        RuntimeConfig {
+            time_scale: a.time_scale,
+            until_s: a.duration,
+            ..RuntimeConfig::default()
+        },
+    );
+    let stop = handle.stop_flag();
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone())?;
+    }
+    let events = handle.subscribe();
+    if a.can.is_some() || a.record.is_some() || !a.no_ros {
+        tracing::warn!("ROS 2, CAN and recording adapters are not attached in this build; running plant and console only");
+    }
+    let mut last_plc = None;
+    loop {
+        match events.recv_timeout(Duration::from_millis(200)) {
+            Ok(TwinEvent::Plc(s)) => last_plc = Some(s),
+            Ok(TwinEvent::Diagnostics(d)) => {
+                if !a.quiet {
+                    if let Some(s) = last_plc {
+                        println!(
+                            "t {:7.2} s  RTF {:4.2}  draught {:7.0} N  f {:5.2} Hz  v {:4.2} km/h  depth {:.3} m  particles {}",
+                            s.time_s, d.achieved_factor, s.draught_n, s.frequency_hz, s.speed_kmh, s.depth_m, d.particles
+                        );
+                    }
+                }
+            }
+            Ok(TwinEvent::Stopped(d)) => {
+                println!(
+                    "stopped at t = {:.2} s after {:.1} s wall: mean real-time factor {:.2}, {} overruns, {} setpoints accepted, {} rejected{}",
+                    d.sim_time_s,
+                    d.wall_time_s,
+                    d.mean_factor,
+                    d.overruns,
+                    d.accepted,
+                    d.rejected,
+                    d.error.as_deref().map(|e| format!("; error: {e}")).unwrap_or_default()
+                );
+                break;
+            }
+            Ok(_) => {}
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                if handle.is_finished() && stop.load(Ordering::SeqCst) {
+                    break;
+                }
+            }
+            Err(_) => break,
+        }
+    }
+    let d = handle.stop();
+    if let Some(e) = d.error {
+        anyhow::bail!("the plant stopped: {e}");
+    }
+    Ok(())
+}
