@@ -99,10 +99,13 @@ pub struct DiggingSpec {
     pub seed: u64,
     /// Lowest restitution of any pair (`None`: as the material set). With the hysteretic
     /// law the unloading stiffness is K1/e², so the soil–steel e = 0.05 makes it 400 K1 and
-    /// the time step 20 × smaller than the loading branch needs; a floor of 0.2 (K2 ≤ 25 K1)
-    /// keeps the contact almost plastic (96 % instead of 99.75 % of the impact energy lost)
-    /// at a 4 × larger step. The twin preset uses it; the reference preset does not.
+    /// the time step 20 × smaller than the loading branch needs; a floor of 0.3 (K2 ≤ 11 K1)
+    /// keeps the contact mostly plastic (91 % instead of 99.75 % of the impact energy lost)
+    /// at a 6 × larger step. The twin preset uses it; the reference preset does not.
     pub min_restitution: Option<f64>,
+    /// Damping factor of the hysteretic normal part (`None`: as the material set). The
+    /// study's EDEM setting is 0.5; its dashpot is what makes the draught rate-dependent.
+    pub hysteretic_damping: Option<f64>,
     /// Vibration mechanism (its pivot is set from the shovel's pin).
     pub mechanism: VibrationMechanism,
 }
@@ -124,6 +127,7 @@ impl Default for DiggingSpec {
             max_settle_s: 1.0,
             seed: 1,
             min_restitution: None,
+            hysteretic_damping: None,
             mechanism: VibrationMechanism::default(),
         }
     }
@@ -190,6 +194,11 @@ impl DiggingSpec {
             for p in &mut set.pairs {
                 p.coefficients.restitution = p.coefficients.restitution.max(e);
             }
+        }
+        if let (Some(z), crate::contact::NormalModel::Hysteretic(h)) =
+            (self.hysteretic_damping, &mut set.contact.normal)
+        {
+            h.damping_factor = z;
         }
         let k = (self.base_radius / CALIBRATION_RADIUS).max(1.0);
         let law = set.contact.coarse_grained(k);

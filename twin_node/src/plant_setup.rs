@@ -29,6 +29,9 @@ pub struct PlantArgs {
     /// Vibration amplitude at the cutting edge, m (default: the calibrated value).
     #[arg(long)]
     pub amplitude: Option<f64>,
+    /// Damping factor of the clay's hysteretic contacts (the study's EDEM value is 0.5).
+    #[arg(long)]
+    pub hysteretic_damping: Option<f64>,
     /// TOML file with unmodelled effects to switch on (`[friction_reduction]`, ...).
     #[arg(long)]
     pub effects: Option<PathBuf>,
@@ -64,6 +67,9 @@ impl PlantArgs {
         let preset = Preset::from_name(&self.preset)?;
         let mut digging = preset.digging_spec(&self.soil, self.shovel_spec()?);
         digging.seed = self.seed;
+        if self.hysteretic_damping.is_some() {
+            digging.hysteretic_damping = self.hysteretic_damping;
+        }
         let a = self.amplitude.unwrap_or(CALIBRATED_AMPLITUDE_M);
         if !(a.is_finite() && (0.0..=0.03).contains(&a)) {
             anyhow::bail!("amplitude {a} m is out of range: 0 to 0.03 m");
@@ -97,8 +103,8 @@ impl PlantArgs {
     }
 }
 
-/// Builds a plant from a configuration, generating the fresh-soil tile.
-pub fn build_plant(cfg: PlantConfig) -> Result<Plant> {
+/// Generates the fresh-soil tile of a configuration.
+pub fn build_tile(cfg: &PlantConfig) -> Result<FreshSoil> {
     let t0 = std::time::Instant::now();
     let tile = FreshSoil::generate(&cfg.effective_digging()).context("generating the soil tile")?;
     tracing::info!(
@@ -107,5 +113,11 @@ pub fn build_plant(cfg: PlantConfig) -> Result<Plant> {
         tile.bulk_density,
         t0.elapsed().as_secs_f64()
     );
+    Ok(tile)
+}
+
+/// Builds a plant from a configuration, generating the fresh-soil tile.
+pub fn build_plant(cfg: PlantConfig) -> Result<Plant> {
+    let tile = build_tile(&cfg)?;
     Ok(Plant::new(cfg, tile)?)
 }

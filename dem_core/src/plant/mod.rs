@@ -21,6 +21,7 @@
 pub mod effects;
 pub mod plc;
 pub mod setpoints;
+pub mod steady;
 
 pub use effects::Effects;
 pub use plc::{PlcConfig, PlcMeasurement, PlcSample, VibrationState};
@@ -85,7 +86,7 @@ impl Preset {
     ///
     /// | preset | base radius | radii | window (ahead / behind) | Rayleigh fraction |
     /// |---|---|---|---|---|
-    /// | twin | 20 mm | 0.8–1.2 × base | 0.30 / 0.10 m | 0.30, restitution ≥ 0.2 |
+    /// | twin | 20 mm | 0.8–1.2 × base | 0.25 / 0.05 m | 0.30, restitution ≥ 0.3 |
     /// | reference | 10 mm | 0.5–1.5 × base (the study's spread) | 0.35 / 0.20 m | 0.20 |
     ///
     /// Both use the coarse-graining rule of [`crate::contact::ContactLaw::coarse_grained`]
@@ -102,10 +103,10 @@ impl Preset {
             Preset::Twin => DiggingSpec {
                 base_radius: 0.02,
                 radius_scale: [0.8, 1.2],
-                ahead: 0.3,
-                behind: 0.1,
+                ahead: 0.25,
+                behind: 0.05,
                 rayleigh_fraction: 0.3,
-                min_restitution: Some(0.2),
+                min_restitution: Some(0.3),
                 ..base
             },
             Preset::Reference => DiggingSpec {

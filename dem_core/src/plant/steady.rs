@@ -1,0 +1,162 @@
+//! Steady-state operating points: run the plant at fixed setpoints past its start-up
+//! transient and average the tool and hitch signals, as a field trial averages a run held at
+//! one operating point. The basis of `twin predict`, of the field calibration and of the gap
+//! diagnosis.
+
+use super::{Plant, PlantConfig, PlantError, Setpoints};
+use crate::digging::FreshSoil;
+use serde::{Deserialize, Serialize};
+
+/// How long to run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SteadyOptions {
+    /// Travel before averaging starts, m: the soil on the shovel and ahead of it builds up
+    /// over about one tool length plus the window (≈1 m for the default shovels).
+    pub warmup_travel_m: f64,
+    /// Shortest warm-up, s (actuator and filter transients).
+    pub min_warmup_s: f64,
+    /// Travel averaged over, m.
+    pub window_travel_m: f64,
+    /// Shortest averaging window, s (several vibration cycles and PLC cycles).
+    pub min_window_s: f64,
+    /// Blocks the window is cut into for the spread of the mean.
+    pub blocks: usize,
+}
+
+impl Default for SteadyOptions {
+    fn default() -> Self {
+        Self {
+            warmup_travel_m: 1.0,
+            min_warmup_s: 1.0,
+            window_travel_m: 0.8,
+            min_window_s: 2.0,
+            blocks: 4,
+        }
+    }
+}
+
+impl SteadyOptions {
+    /// (warm-up, window) durations at a speed in km/h, s.
+    pub fn durations(&self, speed_kmh: f64) -> (f64, f64) {
+        let v = (speed_kmh / 3.6).max(1e-3);
+        (
+            (self.warmup_travel_m / v).max(self.min_warmup_s),
+            (self.window_travel_m / v).max(self.min_window_s),
+        )
+    }
+}
+
+/// Means over the averaging window.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SteadyResult {
+    /// Operating point.
+    pub setpoints: Setpoints,
+    /// Mean tool draught (full width), N.
+    pub draught_n: f64,
+    /// Standard error of the draught mean from block means, N.
+    pub draught_se_n: f64,
+    /// Mean hitch force (tool + body effects), N.
+    pub hitch_n: f64,
+    /// Mean of the PLC's reported draught, N (measurement model included).
+    pub plc_draught_n: f64,
+    /// Mean vertical force on the tool, N (+ up).
+    pub vertical_n: f64,
+    /// Mean lateral force, N.
+    pub lateral_n: f64,
+    /// Mean torque about the pin, N m.
+    pub torque_nm: f64,
+    /// Drawbar power from the hitch force and speed, kW.
+    pub drawbar_kw: f64,
+    /// Soil moved to the rear of the shovel, kg/s (full width).
+    pub translocation_kg_s: f64,
+    /// Bulk density behind the tool over the dug layer, kg/m³.
+    pub bulk_density_behind: f64,
+    /// Bulk density of the undisturbed soil, kg/m³.
+    pub bulk_density_fresh: f64,
+    /// Mean particle count of the window.
+    pub particles: f64,
+    /// Simulated time run, s.
+    pub sim_time_s: f64,
+}
+
+/// Runs one operating point to steady state on a tile and averages.
+pub fn run_steady(
+    config: PlantConfig,
+    tile: FreshSoil,
+    options: &SteadyOptions,
+) -> Result<SteadyResult, PlantError> {
+    let sp = config.initial;
+    let mut plant = Plant::new(config, tile)?;
+    let (warm, window) = options.durations(sp.speed_kmh);
+    plant.advance_to(warm)?;
+    let nb = options.blocks.max(1);
+    let mut blocks = vec![(0.0, 0usize); nb];
+    let (mut d, mut h, mut vz, mut vy, mut tq, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
+    let (mut plc, mut nplc) = (0.0, 0usize);
+    let (mut tr, mut rho, mut np, mut nsnap) = (0.0, 0.0, 0.0, 0usize);
+    let t0 = plant.time();
+    let end = t0 + window;
+    let snap_every = 0.05;
+    let mut next_snap = t0;
+    while plant.time() + 0.5 * plant.dt() < end {
+        if let Some(s) = plant.step()? {
+            plc += s.draught_n;
+            nplc += 1;
+        }
+        let l = plant.tool_load();
+        d += l.draught_n;
+        h += plant.hitch_force();
+        vz += l.vertical_n;
+        vy += l.lateral_n;
+        tq += l.torque_nm;
+        n += 1;
+        let b = (((plant.time() - t0) / window * nb as f64) as usize).min(nb - 1);
+        blocks[b].0 += l.draught_n;
+        blocks[b].1 += 1;
+        if plant.time() >= next_snap {
+            let st = plant.strip();
+            tr += st.translocation_rate();
+            rho += st.mean_bulk_density_behind(0.1);
+            np += st.simulation().particles.len() as f64;
+            nsnap += 1;
+            next_snap += snap_every;
+        }
+    }
+    let nf = n.max(1) as f64;
+    let means: Vec<f64> = blocks
+        .iter()
+        .filter(|b| b.1 > 0)
+        .map(|b| b.0 / b.1 as f64)
+        .collect();
+    let m = means.iter().sum::<f64>() / means.len().max(1) as f64;
+    let se = if means.len() > 1 {
+        (means.iter().map(|x| (x - m).powi(2)).sum::<f64>()
+            / ((means.len() - 1) * means.len()) as f64)
+            .sqrt()
+    } else {
+        f64::NAN
+    };
+    let hitch = h / nf;
+    let ns = nsnap.max(1) as f64;
+    Ok(SteadyResult {
+        setpoints: sp,
+        draught_n: d / nf,
+        draught_se_n: se,
+        hitch_n: hitch,
+        plc_draught_n: if nplc > 0 {
+            plc / nplc as f64
+        } else {
+            f64::NAN
+        },
+        vertical_n: vz / nf,
+        lateral_n: vy / nf,
+        torque_nm: tq / nf,
+        drawbar_kw: hitch * sp.speed_kmh / 3.6 / 1000.0,
+        translocation_kg_s: tr / ns,
+        bulk_density_behind: rho / ns,
+        bulk_density_fresh: plant.strip().fresh_bulk_density(),
+        particles: np / ns,
+        sim_time_s: plant.time(),
+    })
+}

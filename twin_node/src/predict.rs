@@ -1,0 +1,162 @@
+//! `twin predict`: steady-state draught, vertical force and drawbar power at one operating
+//! point, with their spread over soil-packing seeds.
+
+use crate::plant_setup::{build_tile, PlantArgs};
+use anyhow::Result;
+use dem_core::plant::steady::{run_steady, SteadyOptions, SteadyResult};
+use dem_core::plant::{PlcConfig, Setpoints};
+use serde::Serialize;
+
+/// Arguments of `twin predict`.
+#[derive(clap::Args, Debug)]
+pub struct PredictArgs {
+    #[command(flatten)]
+    pub plant: PlantArgs,
+    /// Vibration frequency, Hz (0 = off).
+    #[arg(long)]
+    pub frequency: f64,
+    /// Forward speed, km/h.
+    #[arg(long)]
+    pub speed: f64,
+    /// Number of packing seeds (seed, seed+1, ...); the spread is over seeds.
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
+    /// Travel averaged over per seed, m.
+    #[arg(long, default_value_t = 0.8)]
+    pub window: f64,
+    /// Output: text or json.
+    #[arg(long, default_value = "text")]
+    pub format: String,
+}
+
+/// Mean and sample standard deviation over seeds.
+#[derive(Debug, Serialize, Clone, Copy)]
+pub struct Spread {
+    /// Mean.
+    pub mean: f64,
+    /// Sample standard deviation (NaN for one seed).
+    pub sd: f64,
+}
+
+fn spread(x: &[f64]) -> Spread {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let sd = if x.len() > 1 {
+        (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        f64::NAN
+    };
+    Spread { mean, sd }
+}
+
+/// The prediction at one operating point.
+#[derive(Debug, Serialize)]
+pub struct Prediction {
+    /// Soil.
+    pub soil: String,
+    /// Shovel.
+    pub shovel: String,
+    /// Preset.
+    pub preset: String,
+    /// Depth, m.
+    pub depth_m: f64,
+    /// Frequency, Hz.
+    pub frequency_hz: f64,
+    /// Speed, km/h.
+    pub speed_kmh: f64,
+    /// Draught at the hitch, N.
+    pub draught_n: Spread,
+    /// Vertical tool force, N.
+    pub vertical_n: Spread,
+    /// Drawbar power, kW.
+    pub drawbar_kw: Spread,
+    /// Soil translocation to the rear, kg/s.
+    pub translocation_kg_s: Spread,
+    /// Bulk density behind the tool, kg/m³.
+    pub bulk_density_behind: Spread,
+    /// Per-seed results.
+    pub runs: Vec<SteadyResult>,
+    /// Wall time, s.
+    pub wall_s: f64,
+}
+
+/// Runs the prediction (used by `twin predict` and the calibration).
+pub fn predict(
+    plant: &PlantArgs,
+    frequency: f64,
+    speed: f64,
+    seeds: u64,
+    window: f64,
+) -> Result<Prediction> {
+    let t0 = std::time::Instant::now();
+    let sp = Setpoints {
+        frequency_hz: frequency,
+        speed_kmh: speed,
+    }
+    .validate()?;
+    let opts = SteadyOptions {
+        window_travel_m: window,
+        ..SteadyOptions::default()
+    };
+    let mut runs = Vec::new();
+    for k in 0..seeds.max(1) {
+        let mut p = plant.clone();
+        p.seed = plant.seed + k;
+        let cfg = p.config(sp, PlcConfig::default())?;
+        let tile = build_tile(&cfg)?;
+        let r = run_steady(cfg, tile, &opts)?;
+        tracing::info!(
+            "seed {}: draught {:.0} N ± {:.0} (block SE), {:.1} s simulated",
+            p.seed,
+            r.hitch_n,
+            r.draught_se_n,
+            r.sim_time_s
+        );
+        runs.push(r);
+    }
+    let pick = |f: fn(&SteadyResult) -> f64| spread(&runs.iter().map(f).collect::<Vec<_>>());
+    Ok(Prediction {
+        soil: plant.soil.clone(),
+        shovel: plant.shovel.clone(),
+        preset: plant.preset.clone(),
+        depth_m: plant.depth,
+        frequency_hz: frequency,
+        speed_kmh: speed,
+        draught_n: pick(|r| r.hitch_n),
+        vertical_n: pick(|r| r.vertical_n),
+        drawbar_kw: pick(|r| r.drawbar_kw),
+        translocation_kg_s: pick(|r| r.translocation_kg_s),
+        bulk_density_behind: pick(|r| r.bulk_density_behind),
+        wall_s: t0.elapsed().as_secs_f64(),
+        runs,
+    })
+}
+
+/// `twin predict`.
+pub fn run(a: PredictArgs) -> Result<()> {
+    let p = predict(&a.plant, a.frequency, a.speed, a.seeds, a.window)?;
+    match a.format.as_str() {
+        "json" => println!("{}", serde_json::to_string_pretty(&p)?),
+        "text" => {
+            let pm = |s: Spread, d: usize| {
+                if s.sd.is_nan() {
+                    format!("{:.*}", d, s.mean)
+                } else {
+                    format!("{:.*} ± {:.*}", d, s.mean, d, s.sd)
+                }
+            };
+            println!(
+                "{} / {} shovel / {} preset, depth {} m, {} Hz, {} km/h, {} seed(s):",
+                p.soil, p.shovel, p.preset, p.depth_m, p.frequency_hz, p.speed_kmh, a.seeds
+            );
+            println!("  draught         {} N", pm(p.draught_n, 0));
+            println!("  vertical force  {} N", pm(p.vertical_n, 0));
+            println!("  drawbar power   {} kW", pm(p.drawbar_kw, 2));
+            println!("  translocation   {} kg/s", pm(p.translocation_kg_s, 1));
+            println!("  density behind  {} kg/m³", pm(p.bulk_density_behind, 0));
+            println!("  ({:.0} s wall)", p.wall_s);
+        }
+        other => anyhow::bail!("unknown format '{other}': use text or json"),
+    }
+    Ok(())
+}
