@@ -3,6 +3,7 @@
 # optimised, see [profile.test] in Cargo.toml), then one summary line over all test binaries.
 set -uo pipefail
 cd "$(dirname "$0")/.."
+scripts/install-test-deps.sh
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 cargo test --workspace --locked "$@" 2>&1 | tee "$log"

@@ -87,7 +87,8 @@ pub struct DiggingSpec {
     pub tile_length: f64,
     /// Soil kept ahead of the cutting edge, m.
     pub ahead: f64,
-    /// Soil kept behind the rear lip, m.
+    /// Soil kept behind the rear lip, m (at least the 0.1 m over which the bulk density
+    /// behind the tool is measured, plus a margin).
     pub behind: f64,
     /// Target bulk density of the fresh soil, kg/m³ (`None`: as settled).
     pub bulk_density: Option<f64>,
@@ -106,6 +107,9 @@ pub struct DiggingSpec {
     /// Damping factor of the hysteretic normal part (`None`: as the material set). The
     /// study's EDEM setting is 0.5; its dashpot is what makes the draught rate-dependent.
     pub hysteretic_damping: Option<f64>,
+    /// Multiplier on the soil's cohesion (linear energy density or JKR surface energy) on
+    /// top of the coarse-graining rule: the calibrated bulk-strength correction of a preset.
+    pub cohesion_scale: f64,
     /// Vibration mechanism (its pivot is set from the shovel's pin).
     pub mechanism: VibrationMechanism,
 }
@@ -128,6 +132,7 @@ impl Default for DiggingSpec {
             seed: 1,
             min_restitution: None,
             hysteretic_damping: None,
+            cohesion_scale: 1.0,
             mechanism: VibrationMechanism::default(),
         }
     }
@@ -157,6 +162,7 @@ impl DiggingSpec {
         pos("ahead", self.ahead)?;
         pos("behind", self.behind)?;
         pos("rayleigh_fraction", self.rayleigh_fraction)?;
+        pos("cohesion_scale", self.cohesion_scale)?;
         pos("strip_width", self.strip_width())?;
         let r_max = self.base_radius * self.radius_scale[1];
         if self.bed_depth < self.shovel.depth + 2.0 * r_max {
@@ -199,6 +205,11 @@ impl DiggingSpec {
             (self.hysteretic_damping, &mut set.contact.normal)
         {
             h.damping_factor = z;
+        }
+        match &mut set.contact.cohesion {
+            CohesionModel::None => {}
+            CohesionModel::Linear(c) => c.energy_density *= self.cohesion_scale,
+            CohesionModel::Jkr(j) => j.surface_energy *= self.cohesion_scale,
         }
         let k = (self.base_radius / CALIBRATION_RADIUS).max(1.0);
         let law = set.contact.coarse_grained(k);
@@ -593,22 +604,24 @@ impl DiggingStrip {
         }
     }
 
-    /// Mass flow of soil moved to the rear of the shovel, kg/s over the working width: the
-    /// rearward (ground-frame) momentum of the soil in a slab just behind the rear lip,
-    /// above the undisturbed surface level minus the depth, divided by the slab length.
+    /// Soil carried over the rear lip towards the conveyor, kg/s over the working width: the
+    /// mass flux through the plane of the rear lip (moving with the tool) of the soil above
+    /// the lip's height, Σ m (v_tool − v_x) / Δx over a slab of Δx = 0.1 m behind the lip.
     pub fn translocation_rate(&self) -> f64 {
-        let edge = self.edge_x();
+        let t = self.sim.time();
+        let (edge, v_tool, _, _) = self.motion.at(t);
         let rear = edge + self.shovel.rear_x;
+        let lip = self.shovel.rear_lip_z;
         let slab = 0.1;
         let p = &self.sim.particles;
         let mut flux = 0.0;
         for i in 0..p.len() {
             let x = p.pos[i];
-            if x.x <= rear && x.x > rear - slab && x.z > self.shovel.lowest_z {
-                flux += p.mass[i] * (-p.vel[i].x).max(0.0);
+            if x.x <= rear && x.x > rear - slab && x.z > lip {
+                flux += p.mass[i] * (v_tool - p.vel[i].x);
             }
         }
-        flux / slab * self.scale
+        (flux / slab * self.scale).max(0.0)
     }
 
     /// Bulk density on an x–z grid behind the rear lip (`nx` cells of `cell` m rearward,

@@ -32,13 +32,17 @@ pub struct PlantArgs {
     /// Damping factor of the clay's hysteretic contacts (the study's EDEM value is 0.5).
     #[arg(long)]
     pub hysteretic_damping: Option<f64>,
+    /// Cohesion multiplier on top of the preset's calibrated value.
+    #[arg(long)]
+    pub cohesion_scale: Option<f64>,
     /// TOML file with unmodelled effects to switch on (`[friction_reduction]`, ...).
     #[arg(long)]
     pub effects: Option<PathBuf>,
 }
 
-/// Calibrated vibration amplitude at the cutting edge, m (see `docs/calibration/clay.md`).
-pub const CALIBRATED_AMPLITUDE_M: f64 = 0.011;
+/// Calibrated vibration amplitude at the cutting edge, m (`docs/calibration/clay.md`: the
+/// optimum sits at the top of the 11–18 mm design range).
+pub const CALIBRATED_AMPLITUDE_M: f64 = 0.018;
 
 /// Distance from the pin to the cutting edge of the default shovels, m (0.45 m behind and
 /// 0.30 + 0.20 m above it).
@@ -67,6 +71,9 @@ impl PlantArgs {
         let preset = Preset::from_name(&self.preset)?;
         let mut digging = preset.digging_spec(&self.soil, self.shovel_spec()?);
         digging.seed = self.seed;
+        if let Some(c) = self.cohesion_scale {
+            digging.cohesion_scale *= c;
+        }
         if self.hysteretic_damping.is_some() {
             digging.hysteretic_damping = self.hysteretic_damping;
         }

@@ -86,15 +86,23 @@ impl Preset {
     ///
     /// | preset | base radius | radii | window (ahead / behind) | Rayleigh fraction |
     /// |---|---|---|---|---|
-    /// | twin | 20 mm | 0.8–1.2 × base | 0.25 / 0.05 m | 0.30, restitution ≥ 0.3 |
+    /// | twin | 20 mm | 0.8–1.2 × base | 0.25 / 0.15 m | 0.30, restitution ≥ 0.3 |
     /// | reference | 10 mm | 0.5–1.5 × base (the study's spread) | 0.35 / 0.20 m | 0.20 |
     ///
     /// Both use the coarse-graining rule of [`crate::contact::ContactLaw::coarse_grained`]
     /// relative to the 10 mm calibration radius. The twin's narrow radius spread keeps its
     /// smallest grain, which sets the time step, large.
     pub fn digging_spec(&self, soil: &str, shovel: ShovelSpec) -> DiggingSpec {
+        // The study's EDEM damping factor of the clay's hysteretic contacts: its dashpot makes
+        // the draught rise with speed as in the field (0 gives +15 % from 1 to 4 km/h, 0.5
+        // gives +60 %, the field +57 %).
+        let damping = (soil == "clay").then_some(0.5);
+        // Calibrated cohesion correction of the coarse twin preset in clay
+        // (`docs/calibration/clay.md`); the reference preset is at the calibration radius.
+        let twin_cohesion = if soil == "clay" { 3.0 } else { 1.0 };
         let base = DiggingSpec {
             soil: soil.to_string(),
+            hysteretic_damping: damping,
             bed_depth: shovel.depth + 0.1,
             shovel,
             ..DiggingSpec::default()
@@ -104,9 +112,10 @@ impl Preset {
                 base_radius: 0.02,
                 radius_scale: [0.8, 1.2],
                 ahead: 0.25,
-                behind: 0.05,
+                behind: 0.15,
                 rayleigh_fraction: 0.3,
                 min_restitution: Some(0.3),
+                cohesion_scale: twin_cohesion,
                 ..base
             },
             Preset::Reference => DiggingSpec {

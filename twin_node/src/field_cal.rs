@@ -1,0 +1,486 @@
+//! `twin calibrate-field`: calibrates the clay twin against steady-state field draught with
+//! two free parameters, by a DEM-run emulator (metamodel-based calibration).
+//!
+//! # Free parameters and why only these
+//! * **Vibration amplitude** A at the cutting edge: not reported by the study; it sets the
+//!   velocity ratio 2πfA/v and with it how much vibration lowers draught.
+//! * **Cohesion scale** s: the coarse-graining rule keeps cohesive *stress* but not the
+//!   cohesive Bond number (it falls as 1/k for k-times larger grains, `contact::scaling`),
+//!   so a coarse preset's bulk strength is below the fine soil's by a factor that depends on
+//!   the preset; s restores it. It is a property of the preset, not of the soil.
+//!
+//! Everything else is the study's published parameter set (including its hysteretic damping
+//! factor 0.5, which carries the speed dependence).
+//!
+//! # Method
+//! 1. DEM runs (`twin predict` physics) on a 2⁴ factorial: A × s × frequency × speed at the
+//!    corners of the field grid (cached as JSON in `--runs`).
+//! 2. Emulator: ln F regressed on A, ln s, f, ln v and their two-factor interactions.
+//! 3. (A, s) minimising the mean relative error over the training points, inside the design
+//!    box (no extrapolation); leave-one-frequency-out and leave-one-speed-out refits.
+//! 4. `--verify`: DEM runs at every training point with the calibrated (A, s).
+
+use crate::plant_setup::PlantArgs;
+use crate::predict::predict;
+use anyhow::{bail, Context, Result};
+use nalgebra::{DMatrix, DVector};
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `twin calibrate-field`.
+#[derive(clap::Args, Debug)]
+pub struct FieldCalArgs {
+    /// Field CSV (frequency_hz, speed_kmh, draught_n, ...; `#` comments).
+    #[arg(default_value = "data/field/clay_training.csv")]
+    pub field: PathBuf,
+    /// Amplitude range of the design, m (LOW:HIGH).
+    #[arg(long, default_value = "0.011:0.018")]
+    pub amplitude: String,
+    /// Cohesion-scale range of the design (LOW:HIGH).
+    #[arg(long, default_value = "1:3")]
+    pub cohesion_scale: String,
+    /// Directory caching the DEM runs.
+    #[arg(long, default_value = "docs/calibration/runs")]
+    pub runs: PathBuf,
+    /// Report directory.
+    #[arg(long, default_value = "docs/calibration")]
+    pub out: PathBuf,
+    /// Also run the DEM at every training point with the calibrated parameters.
+    #[arg(long)]
+    pub verify: bool,
+    /// Preset.
+    #[arg(long, default_value = "twin")]
+    pub preset: String,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct FieldPoint {
+    f: f64,
+    v: f64,
+    draught: f64,
+}
+
+/// One cached DEM run.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+struct Run {
+    amplitude: f64,
+    scale: f64,
+    f: f64,
+    v: f64,
+    draught: f64,
+    se: f64,
+}
+
+fn range(s: &str, what: &str) -> Result<(f64, f64)> {
+    let (a, b) = s
+        .split_once(':')
+        .with_context(|| format!("{what} range '{s}' must be LOW:HIGH"))?;
+    let (a, b): (f64, f64) = (a.trim().parse()?, b.trim().parse()?);
+    if !(a.is_finite() && b.is_finite() && a < b) {
+        bail!("{what} range '{s}': LOW must be below HIGH");
+    }
+    Ok((a, b))
+}
+
+fn read_field(path: &Path) -> Result<Vec<FieldPoint>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut rdr = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_reader(text.as_bytes());
+    let h = rdr.headers()?.clone();
+    let col = |n: &str| {
+        h.iter()
+            .position(|c| c.trim() == n)
+            .with_context(|| format!("{}: no column '{n}'", path.display()))
+    };
+    let (cf, cv, cd) = (col("frequency_hz")?, col("speed_kmh")?, col("draught_n")?);
+    let mut out = Vec::new();
+    for (k, r) in rdr.records().enumerate() {
+        let r = r?;
+        let num = |c: usize| -> Result<f64> {
+            let s = r.get(c).unwrap_or("").trim();
+            s.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .with_context(|| format!("{} row {}: '{s}' is not a number", path.display(), k + 1))
+        };
+        out.push(FieldPoint {
+            f: num(cf)?,
+            v: num(cv)?,
+            draught: num(cd)?,
+        });
+    }
+    if out.len() < 4 {
+        bail!("{}: need at least 4 operating points", path.display());
+    }
+    Ok(out)
+}
+
+fn plant(preset: &str, a: f64, s: f64) -> PlantArgs {
+    PlantArgs {
+        soil: "clay".into(),
+        shovel: "fork".into(),
+        depth: 0.2,
+        preset: preset.into(),
+        seed: 1,
+        amplitude: Some(a),
+        hysteretic_damping: None,
+        cohesion_scale: Some(s),
+        effects: None,
+    }
+}
+
+fn run_cached(dir: &Path, preset: &str, a: f64, s: f64, f: f64, v: f64) -> Result<Run> {
+    let name = dir.join(format!("{preset}-A{a:.4}-s{s:.3}-f{f}-v{v}.json"));
+    if let Ok(t) = std::fs::read_to_string(&name) {
+        if let Ok(r) = serde_json::from_str::<Run>(&t) {
+            return Ok(r);
+        }
+    }
+    tracing::info!("DEM run A = {a} m, s = {s}, {f} Hz, {v} km/h");
+    let p = predict(&plant(preset, a, s), f, v, 1, 0.6)?;
+    let r = Run {
+        amplitude: a,
+        scale: s,
+        f,
+        v,
+        draught: p.draught_n.mean,
+        se: p.runs[0].draught_se_n,
+    };
+    std::fs::create_dir_all(dir)?;
+    std::fs::write(&name, serde_json::to_string_pretty(&r)?)?;
+    Ok(r)
+}
+
+/// ln F emulator: main effects and two-factor interactions of (A, ln s, f, ln v).
+struct Emulator {
+    beta: DVector<f64>,
+    r2: f64,
+    rmse_log: f64,
+}
+
+fn features(a: f64, s: f64, f: f64, v: f64) -> Vec<f64> {
+    let x = [a * 1000.0, s.ln(), f, v.ln()];
+    let mut out = vec![1.0];
+    out.extend_from_slice(&x);
+    for i in 0..4 {
+        for j in i + 1..4 {
+            out.push(x[i] * x[j]);
+        }
+    }
+    out
+}
+
+impl Emulator {
+    fn fit(runs: &[Run]) -> Result<Self> {
+        let p = features(1.0, 1.0, 1.0, 1.0).len();
+        if runs.len() <= p {
+            bail!("{} runs cannot fit a {p}-term emulator", runs.len());
+        }
+        let x = DMatrix::from_fn(runs.len(), p, |i, j| {
+            let r = &runs[i];
+            features(r.amplitude, r.scale, r.f, r.v)[j]
+        });
+        let y = DVector::from_iterator(runs.len(), runs.iter().map(|r| r.draught.max(1.0).ln()));
+        let beta = x
+            .clone()
+            .svd(true, true)
+            .solve(&y, 1e-12)
+            .map_err(|e| anyhow::anyhow!("emulator fit: {e}"))?;
+        let res = &y - &x * &beta;
+        let mean = y.mean();
+        let ss_tot: f64 = y.iter().map(|v| (v - mean).powi(2)).sum();
+        let ss_res: f64 = res.iter().map(|v| v * v).sum();
+        Ok(Self {
+            beta,
+            r2: 1.0 - ss_res / ss_tot,
+            rmse_log: (ss_res / runs.len() as f64).sqrt(),
+        })
+    }
+
+    fn predict(&self, a: f64, s: f64, f: f64, v: f64) -> f64 {
+        let x = features(a, s, f, v);
+        x.iter()
+            .zip(self.beta.iter())
+            .map(|(x, b)| x * b)
+            .sum::<f64>()
+            .exp()
+    }
+}
+
+fn mre(em: &Emulator, a: f64, s: f64, pts: &[FieldPoint]) -> f64 {
+    pts.iter()
+        .map(|p| ((em.predict(a, s, p.f, p.v) - p.draught) / p.draught).abs())
+        .sum::<f64>()
+        / pts.len() as f64
+}
+
+/// Grid search then local refinement of (A, s) inside the design box.
+fn calibrate(em: &Emulator, pts: &[FieldPoint], ar: (f64, f64), sr: (f64, f64)) -> (f64, f64) {
+    let n = 60;
+    let mut best = (f64::INFINITY, ar.0, sr.0);
+    for i in 0..=n {
+        for j in 0..=n {
+            let a = ar.0 + (ar.1 - ar.0) * i as f64 / n as f64;
+            let s = (sr.0.ln() + (sr.1.ln() - sr.0.ln()) * j as f64 / n as f64).exp();
+            let e = mre(em, a, s, pts);
+            if e < best.0 {
+                best = (e, a, s);
+            }
+        }
+    }
+    (best.1, best.2)
+}
+
+fn heatmap(
+    path: &Path,
+    title: &str,
+    f: impl Fn(f64, f64) -> f64,
+    pts: &[FieldPoint],
+) -> Result<()> {
+    let root = SVGBackend::new(path, (560, 420)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (v0, v1, f0, f1) = (1.0, 4.0, 5.0, 14.5);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(v0..v1, f0..f1)?;
+    chart
+        .configure_mesh()
+        .x_desc("speed, km/h")
+        .y_desc("frequency, Hz")
+        .draw()?;
+    let (nx, ny) = (30, 30);
+    let mut vals = Vec::new();
+    for i in 0..nx {
+        for j in 0..ny {
+            let v = v0 + (v1 - v0) * (i as f64 + 0.5) / nx as f64;
+            let fr = f0 + (f1 - f0) * (j as f64 + 0.5) / ny as f64;
+            vals.push((i, j, f(v, fr)));
+        }
+    }
+    let (lo, hi) = (10_000.0, 28_000.0);
+    chart.draw_series(vals.iter().map(|&(i, j, z)| {
+        let t = ((z - lo) / (hi - lo)).clamp(0.0, 1.0);
+        let c = ViridisRGB::get_color(t);
+        let x0 = v0 + (v1 - v0) * i as f64 / nx as f64;
+        let y0 = f0 + (f1 - f0) * j as f64 / ny as f64;
+        Rectangle::new(
+            [
+                (x0, y0),
+                (x0 + (v1 - v0) / nx as f64, y0 + (f1 - f0) / ny as f64),
+            ],
+            c.filled(),
+        )
+    }))?;
+    chart.draw_series(pts.iter().map(|p| {
+        Text::new(
+            format!("{:.1}k", f(p.v, p.f) / 1000.0),
+            (p.v, p.f),
+            ("sans-serif", 13).into_font().color(&WHITE),
+        )
+    }))?;
+    root.present()?;
+    Ok(())
+}
+
+/// Quadratic response surface in (v, f) of the field draught, for the field contour map.
+fn field_surface(pts: &[FieldPoint]) -> Result<impl Fn(f64, f64) -> f64> {
+    let feat = |v: f64, f: f64| vec![1.0, v, f, v * f, v * v, f * f];
+    let x = DMatrix::from_fn(pts.len(), 6, |i, j| feat(pts[i].v, pts[i].f)[j]);
+    let y = DVector::from_iterator(pts.len(), pts.iter().map(|p| p.draught));
+    let b = x
+        .svd(true, true)
+        .solve(&y, 1e-12)
+        .map_err(|e| anyhow::anyhow!("field surface: {e}"))?;
+    Ok(move |v: f64, f: f64| feat(v, f).iter().zip(b.iter()).map(|(x, c)| x * c).sum())
+}
+
+/// `twin calibrate-field`.
+pub fn run(a: FieldCalArgs) -> Result<()> {
+    let pts = read_field(&a.field)?;
+    let ar = range(&a.amplitude, "amplitude")?;
+    let sr = range(&a.cohesion_scale, "cohesion scale")?;
+    let fs: Vec<f64> = {
+        let mut v: Vec<f64> = pts.iter().map(|p| p.f).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v
+    };
+    let vs: Vec<f64> = {
+        let mut v: Vec<f64> = pts.iter().map(|p| p.v).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v
+    };
+    let (fmin, fmax) = (fs[0], fs[fs.len() - 1]);
+    let (vmin, vmax) = (vs[0], vs[vs.len() - 1]);
+    let mut runs = Vec::new();
+    for s in [sr.0, sr.1] {
+        for am in [ar.0, ar.1] {
+            for f in [fmin, fmax] {
+                for v in [vmin, vmax] {
+                    runs.push(run_cached(&a.runs, &a.preset, am, s, f, v)?);
+                }
+            }
+        }
+    }
+    let em = Emulator::fit(&runs)?;
+    let (a_cal, s_cal) = calibrate(&em, &pts, ar, sr);
+    let train = mre(&em, a_cal, s_cal, &pts);
+    // Blocked holdouts: refit (A, s) without a level, score that level.
+    let holdout = |key: fn(&FieldPoint) -> f64, levels: &[f64]| -> Vec<(f64, f64, f64, f64)> {
+        levels
+            .iter()
+            .map(|&l| {
+                let fit: Vec<FieldPoint> = pts.iter().copied().filter(|p| key(p) != l).collect();
+                let out: Vec<FieldPoint> = pts.iter().copied().filter(|p| key(p) == l).collect();
+                let (ah, sh) = calibrate(&em, &fit, ar, sr);
+                (l, ah, sh, mre(&em, ah, sh, &out))
+            })
+            .collect()
+    };
+    let lofo = holdout(|p| p.f, &fs);
+    let loso = holdout(|p| p.v, &vs);
+    let mut verified = Vec::new();
+    if a.verify {
+        for p in &pts {
+            verified.push(run_cached(&a.runs, &a.preset, a_cal, s_cal, p.f, p.v)?);
+        }
+    }
+    std::fs::create_dir_all(&a.out)?;
+    let fsurf = field_surface(&pts)?;
+    heatmap(
+        &a.out.join("clay_field_contour.svg"),
+        "Field draught, N (quadratic fit)",
+        &fsurf,
+        &pts,
+    )?;
+    heatmap(
+        &a.out.join("clay_twin_contour.svg"),
+        "Twin draught, N (calibrated emulator)",
+        |v, f| em.predict(a_cal, s_cal, f, v),
+        &pts,
+    )?;
+    let mut md = String::new();
+    writeln!(
+        md,
+        "# Clay calibration of the `{}` preset against field draught\n",
+        a.preset
+    )?;
+    writeln!(md, "Generated by `twin calibrate-field{}` from `{}`. Method and the argument for the two free parameters: `twin_node/src/field_cal.rs`.\n", if a.verify { " --verify" } else { "" }, a.field.display())?;
+    writeln!(md, "- DEM runs: {} (2⁴ factorial: amplitude {:.1}–{:.1} mm × cohesion scale {}–{} × {}/{} Hz × {}/{} km/h), cached in `{}`", runs.len(), ar.0 * 1e3, ar.1 * 1e3, sr.0, sr.1, fmin, fmax, vmin, vmax, a.runs.display())?;
+    writeln!(md, "- Emulator (ln F, main effects + two-factor interactions): R² = {:.3}, RMS error {:.1} % of F", em.r2, em.rmse_log * 100.0)?;
+    writeln!(
+        md,
+        "- **Calibrated: amplitude A = {:.2} mm, cohesion scale s = {:.2}**",
+        a_cal * 1e3,
+        s_cal
+    )?;
+    writeln!(md, "- Mean relative error over the {} training points (emulator): **{:.1} %** (target ≤ 5 %)\n", pts.len(), train * 100.0)?;
+    let edge = |x: f64, r: (f64, f64)| (x - r.0).abs() < 1e-9 * r.1 || (x - r.1).abs() < 1e-9 * r.1;
+    if train > 0.05 {
+        writeln!(md, "**Target not met.** The mean relative error is {:.1} %, above the 5 % the study's EDEM model reached.{}\n", train * 100.0,
+            if edge(a_cal, ar) || edge(s_cal, sr) { " The optimum lies on the edge of the design box: within the physically argued ranges the twin cannot reach the field level; widening a range would make that parameter a curve fit." } else { "" })?;
+    }
+    let ratio = pts
+        .iter()
+        .map(|p| em.predict(a_cal, s_cal, p.f, p.v) / p.draught)
+        .sum::<f64>()
+        / pts.len() as f64;
+    let trend =
+        |f: f64| em.predict(a_cal, s_cal, f, vmax) / em.predict(a_cal, s_cal, f, vmin) - 1.0;
+    let ftrend =
+        |v: f64| em.predict(a_cal, s_cal, fmax, v) / em.predict(a_cal, s_cal, fmin, v) - 1.0;
+    let field_at = |f: f64, v: f64| pts.iter().find(|p| p.f == f && p.v == v).map(|p| p.draught);
+    if let (Some(a1), Some(a4), Some(b1), Some(b4)) = (
+        field_at(fmin, vmin),
+        field_at(fmin, vmax),
+        field_at(fmax, vmin),
+        field_at(fmax, vmax),
+    ) {
+        writeln!(md, "Twin / field draught ratio: {ratio:.2} on average. Speed trend {vmin}→{vmax} km/h at {fmin} Hz: twin {:+.0} %, field {:+.0} %. Frequency trend {fmin}→{fmax} Hz at {vmin} km/h: twin {:+.0} %, field {:+.0} %; at {vmax} km/h: twin {:+.0} %, field {:+.0} %.\n",
+            trend(fmin) * 100.0, (a4 / a1 - 1.0) * 100.0, ftrend(vmin) * 100.0, (b1 / a1 - 1.0) * 100.0, ftrend(vmax) * 100.0, (b4 / a4 - 1.0) * 100.0)?;
+    }
+    writeln!(md, "| f (Hz) | v (km/h) | field (N) | twin emulator (N) | rel. error | twin DEM run (N) | rel. error |")?;
+    writeln!(md, "|---|---|---|---|---|---|---|")?;
+    let mut dem_err = Vec::new();
+    for (k, p) in pts.iter().enumerate() {
+        let e = em.predict(a_cal, s_cal, p.f, p.v);
+        let (dem, de) = match verified.get(k) {
+            Some(r) => {
+                let de = (r.draught - p.draught) / p.draught;
+                dem_err.push(de.abs());
+                (
+                    format!("{:.0} ± {:.0}", r.draught, r.se),
+                    format!("{:+.1} %", de * 100.0),
+                )
+            }
+            None => ("—".into(), "—".into()),
+        };
+        writeln!(
+            md,
+            "| {} | {} | {:.0} | {:.0} | {:+.1} % | {dem} | {de} |",
+            p.f,
+            p.v,
+            p.draught,
+            e,
+            (e - p.draught) / p.draught * 100.0
+        )?;
+    }
+    if !dem_err.is_empty() {
+        writeln!(
+            md,
+            "\nMean relative error of the verifying DEM runs: **{:.1} %**.",
+            dem_err.iter().sum::<f64>() / dem_err.len() as f64 * 100.0
+        )?;
+    }
+    writeln!(
+        md,
+        "\n## Blocked holdouts (refit without the block, scored on it)\n"
+    )?;
+    writeln!(md, "| left out | A (mm) | s | MRE on the left-out points |")?;
+    writeln!(md, "|---|---|---|---|")?;
+    for (l, ah, sh, e) in &lofo {
+        writeln!(
+            md,
+            "| {l} Hz | {:.2} | {:.2} | {:.1} % |",
+            ah * 1e3,
+            sh,
+            e * 100.0
+        )?;
+    }
+    for (l, ah, sh, e) in &loso {
+        writeln!(
+            md,
+            "| {l} km/h | {:.2} | {:.2} | {:.1} % |",
+            ah * 1e3,
+            sh,
+            e * 100.0
+        )?;
+    }
+    writeln!(md, "\n## Draught vs speed and frequency\n\n![field](clay_field_contour.svg) ![twin](clay_twin_contour.svg)\n")?;
+    writeln!(md, "## Design runs\n\n| A (mm) | s | f (Hz) | v (km/h) | DEM draught (N) | block SE (N) |\n|---|---|---|---|---|---|")?;
+    for r in &runs {
+        writeln!(
+            md,
+            "| {:.1} | {} | {} | {} | {:.0} | {:.0} |",
+            r.amplitude * 1e3,
+            r.scale,
+            r.f,
+            r.v,
+            r.draught,
+            r.se
+        )?;
+    }
+    let path = a.out.join("clay.md");
+    std::fs::write(&path, &md)?;
+    println!("{md}");
+    println!("report written to {}", path.display());
+    Ok(())
+}
