@@ -655,13 +655,18 @@ impl DiggingStrip {
     }
 
     /// Mean bulk density behind the tool over the dug layer (from the cutting-edge depth to
-    /// the surface, `length` m behind the rear lip), kg/m³.
-    pub fn mean_bulk_density_behind(&self, length: f64) -> f64 {
+    /// the surface), between `from` and `to` m behind the rear lip, kg/m³. Soil falling off
+    /// the lip lands some 0.1–0.3 m behind it (further at higher speed), so the zone right
+    /// behind the lip is the void under the falling stream; measure further back.
+    pub fn mean_bulk_density_behind(&self, from: f64, to: f64) -> f64 {
         let edge = self.edge_x();
         let (x1, x0) = (
-            edge + self.shovel.rear_x,
-            edge + self.shovel.rear_x - length,
+            edge + self.shovel.rear_x - from,
+            edge + self.shovel.rear_x - to.min(self.spec.behind),
         );
+        if x1 <= x0 {
+            return f64::NAN;
+        }
         let (z0, z1) = (self.shovel.lowest_z, 0.0);
         let p = &self.sim.particles;
         let mut m = 0.0;
@@ -671,7 +676,7 @@ impl DiggingStrip {
                 m += p.mass[i];
             }
         }
-        m / (length * (z1 - z0) * self.tile.width)
+        m / ((x1 - x0) * (z1 - z0) * self.tile.width)
     }
 
     /// Mean soil velocity (ground frame) on an x–z grid around the tool, m/s (v_x in

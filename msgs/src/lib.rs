@@ -5,13 +5,15 @@
 //!   colcon) and the standard types the node uses — with CDR encoding ([`to_cdr`],
 //!   [`from_cdr`]), the [`RosMessage`] trait (type names, definitions, fields), a `.msg` parser
 //!   ([`ros::msg_def`]) and rosbag2/MCAP `ros2msg` schemas ([`ros2msg_schema`]).
-//! - CAN frames and the DBC follow in a later module.
+//! - [`can`]: the CAN frames of `dbc/harvester.dbc` (J1939 / ISO 11783 identifiers, codec,
+//!   rolling counter and CRC-8 checksum).
 //!
 //! The per-package modules are re-exported at the crate root, so the types read like their ROS
 //! names: `msgs::geometry_msgs::WrenchStamped`, `msgs::harvester_msgs::PlcStatus`.
 
 #![warn(missing_docs)]
 
+pub mod can;
 pub mod error;
 pub mod ros;
 

@@ -3,10 +3,17 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod bag_cmd;
 mod bench;
 mod bin_cmd;
 mod calibrate;
+mod field_cal;
+mod gap;
+mod gap_cmd;
+mod can;
 mod plant_setup;
+mod predict;
+mod ros;
 mod run_cmd;
 mod runtime;
 mod scene_run;
@@ -26,6 +33,10 @@ struct Cli {
 enum Command {
     /// Run the digital twin live (default: clay, fork shovel, 200 mm, 9.75 Hz, 2 km/h, twin preset).
     Run(run_cmd::RunArgs),
+    /// Calibrate the clay twin (vibration amplitude, cohesion scale) against field draught.
+    CalibrateField(field_cal::FieldCalArgs),
+    /// Steady-state draught, vertical force and drawbar power at one operating point.
+    Predict(predict::PredictArgs),
     /// Run a DEM scene file offline (or the built-in demo scene), writing its outputs.
     Sim(scene_run::SimArgs),
     /// Benchmarks of `bench-case.md`: particle-steps per second, memory, case-B blade force.
@@ -34,6 +45,14 @@ enum Command {
     Bin(bin_cmd::BinArgs),
     /// Calibrate soil contact parameters against a target angle of repose (response surface).
     Calibrate(calibrate::CalibrateArgs),
+    /// Sim-to-real gap diagnosis: where the twin disagrees with field data, and why.
+    Gap(gap_cmd::GapArgs),
+    /// Bag tools: info (topics, counts, time range) and recover (truncated/killed recordings).
+    Bag(bag_cmd::BagArgs),
+    /// Field data: import a field CSV (steady operating points or time series) as a bag.
+    Field(bag_cmd::FieldArgs),
+    /// Compare the twin with the field: per-point errors, response-surface statistics, plots.
+    Compare(bag_cmd::CompareArgs),
 }
 
 fn main() -> Result<()> {
@@ -44,9 +63,15 @@ fn main() -> Result<()> {
         .init();
     match cli.command {
         Command::Run(a) => run_cmd::run(a),
+        Command::Predict(a) => predict::run(a),
+        Command::CalibrateField(a) => field_cal::run(a),
         Command::Sim(a) => scene_run::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Calibrate(a) => calibrate::run(a),
+        Command::Gap(a) => gap_cmd::run(a),
         Command::Bin(a) => bin_cmd::run(a),
+        Command::Bag(a) => bag_cmd::run_bag(a),
+        Command::Field(a) => bag_cmd::run_field(a),
+        Command::Compare(a) => bag_cmd::run_compare(a),
     }
 }

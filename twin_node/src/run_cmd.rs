@@ -81,8 +81,45 @@ pub fn run(a: RunArgs) -> Result<()> {
         signal_hook::flag::register(sig, stop.clone())?;
     }
     let events = handle.subscribe();
-    if a.can.is_some() || a.record.is_some() || !a.no_ros {
-        tracing::warn!("ROS 2, CAN and recording adapters are not attached in this build; running plant and console only");
+    // --- ROS 2 node adapter (src/ros): attached unless --no-ros. ---
+    let ros = if a.no_ros {
+        None
+    } else {
+        let config = crate::ros::RosConfig {
+            namespace: a.namespace.clone(),
+            node_name: "twin".into(),
+            discovery: crate::ros::discovery::DiscoveryRange::resolve(a.discovery.as_deref())?,
+            domain_id: crate::ros::discovery::domain_id(
+                std::env::var("ROS_DOMAIN_ID").ok().as_deref(),
+            )?,
+            params: crate::ros::params::NodeParams {
+                time_scale: a.time_scale,
+                plc_period_s: a.plc_period,
+                soil: a.plant.soil.clone(),
+                shovel: a.plant.shovel.clone(),
+                depth_m: a.plant.depth,
+                preset: a.plant.preset.clone(),
+            },
+        };
+        Some(crate::ros::RosAdapter::start(config, &handle)?)
+    };
+    // --- end ROS 2 node adapter ---
+    // --- CAN bridge (src/can): attached with --can IFACE. ---
+    let can = match &a.can {
+        None => None,
+        Some(iface) => {
+            let bridge = crate::can::CanBridge::spawn(
+                crate::can::BridgeConfig::new(iface),
+                handle.subscribe(),
+                handle.commands(),
+            )?;
+            handle.attach_can(iface, bridge.stats());
+            Some(bridge)
+        }
+    };
+    // --- end CAN bridge ---
+    if a.record.is_some() {
+        tracing::warn!("the recording adapter is not attached in this build");
     }
     let mut last_plc = None;
     loop {
@@ -121,6 +158,26 @@ pub fn run(a: RunArgs) -> Result<()> {
         }
     }
     let d = handle.stop();
+    if let Some(can) = can {
+        // Ends on the runtime's Stopped event; one JSON line for scripts and tests.
+        let c = can.join();
+        println!(
+            "CAN bridge on {}: {} frames sent, {} read, {} commands accepted, {} bad frames rejected, {} stale fallbacks, command latency mean {:.0} µs max {} µs",
+            c.interface,
+            c.tx_frames,
+            c.rx_frames,
+            c.commands_accepted,
+            c.rejected_frames(),
+            c.stale_fallbacks,
+            c.latency_mean_us(),
+            c.latency_max_us
+        );
+        println!("can bridge: {}", serde_json::to_string(&c).unwrap_or_default());
+    }
+    // The node publishes the final diagnostics on the runtime's Stopped event, then ends.
+    if let Some(ros) = ros {
+        ros.join(Duration::from_secs(2));
+    }
     if let Some(e) = d.error {
         anyhow::bail!("the plant stopped: {e}");
     }

@@ -123,6 +123,14 @@ pub enum TwinEvent {
     Stopped(RuntimeDiagnostics),
 }
 
+/// A change of runtime settings while it runs (e.g. from the ROS 2 parameter services).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RuntimeControl {
+    /// New time scale; the schedule is re-anchored at the current simulated and wall time,
+    /// so simulated time neither jumps nor races to catch up.
+    TimeScale(TimeScale),
+}
+
 /// Runtime health figures.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct RuntimeDiagnostics {
@@ -156,6 +164,8 @@ pub struct RuntimeDiagnostics {
     pub actual_frequency_hz: f64,
     /// Last plant error, if the plant stopped on one.
     pub error: Option<String>,
+    /// CAN bridge counters, when `twin run --can` attached one ([`RuntimeHandle::attach_can`]).
+    pub can: Option<crate::can::CanDiagnostics>,
 }
 
 /// Runtime settings.
@@ -183,12 +193,16 @@ impl Default for RuntimeConfig {
 }
 
 type Subscribers = Arc<Mutex<Vec<Sender<TwinEvent>>>>;
+/// The CAN bridge's interface and counters, read into every diagnostics snapshot.
+type CanSlot = Arc<std::sync::OnceLock<(String, Arc<crate::can::CanStats>)>>;
 
 /// Handle on a running runtime.
 pub struct RuntimeHandle {
     commands: Sender<SetpointRequest>,
+    control: Sender<RuntimeControl>,
     subscribers: Subscribers,
     stop: Arc<AtomicBool>,
+    can: CanSlot,
     thread: Option<std::thread::JoinHandle<RuntimeDiagnostics>>,
 }
 
@@ -196,6 +210,11 @@ impl RuntimeHandle {
     /// A sender for setpoints (clone it for each adapter).
     pub fn commands(&self) -> Sender<SetpointRequest> {
         self.commands.clone()
+    }
+
+    /// A sender for runtime setting changes ([`RuntimeControl`]).
+    pub fn control(&self) -> Sender<RuntimeControl> {
+        self.control.clone()
     }
 
     /// A new event stream (receives everything from now on).
@@ -206,6 +225,11 @@ impl RuntimeHandle {
             .unwrap_or_else(|e| e.into_inner())
             .push(tx);
         rx
+    }
+
+    /// Puts a CAN bridge's counters into every [`RuntimeDiagnostics`] from now on (once).
+    pub fn attach_can(&self, interface: &str, stats: Arc<crate::can::CanStats>) {
+        let _ = self.can.set((interface.to_string(), stats));
     }
 
     /// A flag that stops the runtime when set (for signal handlers).
@@ -253,17 +277,22 @@ impl Drop for RuntimeHandle {
 /// Starts the runtime thread on a built plant.
 pub fn spawn(plant: Plant, config: RuntimeConfig) -> RuntimeHandle {
     let (tx, rx) = mpsc::channel();
+    let (ctl_tx, ctl_rx) = mpsc::channel();
     let subscribers: Subscribers = Arc::new(Mutex::new(Vec::new()));
     let stop = Arc::new(AtomicBool::new(false));
     let (s2, st2) = (subscribers.clone(), stop.clone());
+    let can = CanSlot::default();
+    let can2 = can.clone();
     let thread = std::thread::Builder::new()
         .name("twin-runtime".into())
-        .spawn(move || run_loop(plant, config, rx, s2, st2))
+        .spawn(move || run_loop(plant, config, rx, ctl_rx, s2, st2, can2))
         .expect("spawning the runtime thread");
     RuntimeHandle {
         commands: tx,
+        control: ctl_tx,
         subscribers,
         stop,
+        can,
         thread: Some(thread),
     }
 }
@@ -276,10 +305,12 @@ fn publish(subs: &Subscribers, e: TwinEvent) {
 
 fn run_loop(
     mut plant: Plant,
-    config: RuntimeConfig,
+    mut config: RuntimeConfig,
     commands: Receiver<SetpointRequest>,
+    control: Receiver<RuntimeControl>,
     subs: Subscribers,
     stop: Arc<AtomicBool>,
+    can: CanSlot,
 ) -> RuntimeDiagnostics {
     let wall0 = Instant::now();
     let t0 = plant.time();
@@ -291,6 +322,8 @@ fn run_loop(
         dt_s: plant.dt(),
         ..Default::default()
     };
+    // Anchor of the real-time schedule: moved when the time scale changes at runtime.
+    let (mut sched_wall0, mut sched_t0) = (wall0, t0);
     let mut next_clock = t0;
     let mut last_diag = (wall0, t0, 0u64);
     let mut steps = 0u64;
@@ -303,6 +336,7 @@ fn run_loop(
         let (v, f) = plant.actual();
         d.actual_speed_kmh = v;
         d.actual_frequency_hz = f;
+        d.can = can.get().map(|(i, s)| s.snapshot(i));
     };
     while !stop.load(Ordering::SeqCst) {
         if config
@@ -310,6 +344,23 @@ fn run_loop(
             .is_some_and(|u| plant.time() >= u - 0.5 * plant.dt())
         {
             break;
+        }
+        while let Ok(c) = control.try_recv() {
+            match c {
+                RuntimeControl::TimeScale(scale) => {
+                    tracing::info!(
+                        "time scale {} -> {scale} at t = {:.3} s",
+                        config.time_scale,
+                        plant.time()
+                    );
+                    config.time_scale = scale;
+                    diag.requested_scale = match scale {
+                        TimeScale::Factor(f) => Some(f),
+                        TimeScale::Max => None,
+                    };
+                    (sched_wall0, sched_t0) = (Instant::now(), plant.time());
+                }
+            }
         }
         while let Ok(req) = commands.try_recv() {
             let time_s = plant.time();
@@ -364,7 +415,8 @@ fn run_loop(
             );
             publish(&subs, TwinEvent::Plc(s));
             if let TimeScale::Factor(scale) = config.time_scale {
-                let due = wall0 + Duration::from_secs_f64((s.time_s - t0) / scale);
+                let due =
+                    sched_wall0 + Duration::from_secs_f64((s.time_s - sched_t0).max(0.0) / scale);
                 let now = Instant::now();
                 if now > due + Duration::from_secs_f64(plant.config().plc.cycle_s / scale) {
                     diag.overruns += 1;
@@ -372,7 +424,7 @@ fn run_loop(
             }
         }
         if let TimeScale::Factor(scale) = config.time_scale {
-            let due = wall0 + Duration::from_secs_f64((t - t0) / scale);
+            let due = sched_wall0 + Duration::from_secs_f64((t - sched_t0).max(0.0) / scale);
             let now = Instant::now();
             if due > now {
                 std::thread::sleep(due - now);

@@ -22,6 +22,9 @@ pub struct SteadyOptions {
     pub min_window_s: f64,
     /// Blocks the window is cut into for the spread of the mean.
     pub blocks: usize,
+    /// Zone behind the rear lip where the bulk density behind the tool is measured, m
+    /// (from, to); the strip must keep at least `to` of soil behind the tool.
+    pub density_zone: [f64; 2],
 }
 
 impl Default for SteadyOptions {
@@ -32,6 +35,7 @@ impl Default for SteadyOptions {
             window_travel_m: 0.8,
             min_window_s: 2.0,
             blocks: 4,
+            density_zone: [0.3, 0.6],
         }
     }
 }
@@ -87,6 +91,9 @@ pub fn run_steady(
     options: &SteadyOptions,
 ) -> Result<SteadyResult, PlantError> {
     let sp = config.initial;
+    let mut config = config;
+    // Keep enough disturbed soil behind the tool for the density measurement.
+    config.digging.behind = config.digging.behind.max(options.density_zone[1] + 0.05);
     let mut plant = Plant::new(config, tile)?;
     let (warm, window) = options.durations(sp.speed_kmh);
     plant.advance_to(warm)?;
@@ -117,7 +124,7 @@ pub fn run_steady(
         if plant.time() >= next_snap {
             let st = plant.strip();
             tr += st.translocation_rate();
-            rho += st.mean_bulk_density_behind(0.1);
+            rho += st.mean_bulk_density_behind(options.density_zone[0], options.density_zone[1]);
             np += st.simulation().particles.len() as f64;
             nsnap += 1;
             next_snap += snap_every;

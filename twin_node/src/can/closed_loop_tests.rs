@@ -1,0 +1,112 @@
+//! The draught limiter (PLC logic) against the real twin, frames through the codec and the
+//! bridge logic (everything of the CAN path but the socket; the VM test adds the socket).
+
+use super::controller::{DraughtLimiter, LimiterConfig};
+use super::{BridgeCore, CanStats, CoreConfig, RxFrame, RxOutcome};
+use crate::plant_setup::PlantArgs;
+use crate::runtime::{self, RuntimeConfig, TimeScale, TwinEvent};
+use clap::Parser;
+use dem_core::plant::{PlcConfig, Setpoints};
+use std::sync::Arc;
+use std::time::Duration;
+
+#[derive(Parser)]
+struct Defaults {
+    #[command(flatten)]
+    plant: PlantArgs,
+}
+
+/// Runs the closed loop for `duration_s` of simulated time; returns (time, draught,
+/// commanded Hz) per PLC cycle and the bridge counters.
+fn closed_loop(limit_n: f64, duration_s: f64) -> (Vec<(f64, f64, f64)>, super::CanDiagnostics) {
+    let plant = Defaults::parse_from(["test"])
+        .plant
+        .build(
+            Setpoints {
+                frequency_hz: 9.75,
+                speed_kmh: 2.0,
+            },
+            PlcConfig::default(),
+        )
+        .expect("plant");
+    let handle = runtime::spawn(
+        plant,
+        RuntimeConfig {
+            time_scale: TimeScale::Max,
+            until_s: Some(duration_s),
+            ..RuntimeConfig::default()
+        },
+    );
+    let events = handle.subscribe();
+    let commands = handle.commands();
+    let stats = Arc::new(CanStats::default());
+    let mut core = BridgeCore::new(CoreConfig::default(), stats.clone());
+    let mut lim = DraughtLimiter::new(LimiterConfig {
+        limit_n,
+        ..LimiterConfig::default()
+    });
+    let mut trace = Vec::new();
+    while let Ok(e) = events.recv_timeout(Duration::from_secs(120)) {
+        let stopped = matches!(e, TwinEvent::Stopped(_));
+        let t = match &e {
+            TwinEvent::Plc(s) => s.time_s,
+            _ => 0.0,
+        };
+        let (frames, fallbacks) = core.on_event(&e);
+        assert!(
+            fallbacks.is_empty(),
+            "the loop answers every cycle: no fallback"
+        );
+        for (id, data) in frames {
+            if id != msgs::can::HARVESTER_STATUS.id {
+                continue;
+            }
+            let (s, cmd) = lim
+                .on_status(&data)
+                .expect("the twin's status frames are valid");
+            trace.push((t, s.draught_n, lim.last_command_hz));
+            match core.on_frame(RxFrame::Data {
+                id: msgs::can::VIBRATION_COMMAND.id,
+                extended: true,
+                data: &cmd,
+            }) {
+                RxOutcome::Setpoint(req) => commands.send(req).expect("runtime alive"),
+                other => panic!("the controller's command was refused: {other:?}"),
+            }
+        }
+        if stopped {
+            break;
+        }
+    }
+    let d = handle.stop();
+    assert!(d.error.is_none(), "{:?}", d.error);
+    (trace, stats.snapshot("in-process"))
+}
+
+/// With a limit above the draught the twin develops, the limiter settles at its minimum
+/// frequency and the draught stays under the limit; every command is accepted.
+///
+/// Why not a limit inside the range: in the twin's clay at 2 km/h the draught moves by less
+/// than its own cycle-to-cycle noise between 5 and 14 Hz (≈6.2–7.0 kN either way), so a
+/// frequency loop has no authority there; the PI itself is shown to settle at the limit on a
+/// responsive surrogate plant in `controller::tests`.
+#[test]
+fn limiter_against_the_twin_settles() {
+    let (trace, d) = closed_loop(9000.0, 4.0);
+    assert!(trace.len() >= 38, "{} cycles", trace.len());
+    assert_eq!(d.commands_accepted as usize, trace.len());
+    assert_eq!(d.rejected_frames(), 0);
+    let tail: Vec<_> = trace.iter().filter(|p| p.0 >= 2.5).collect();
+    assert!(!tail.is_empty());
+    for &&(t, draught, cmd) in &tail {
+        assert!(draught < 9000.0, "t {t}: draught {draught} over the limit");
+        assert!(
+            (cmd - 5.0).abs() < 1e-9,
+            "t {t}: command {cmd} Hz not settled at 5 Hz"
+        );
+    }
+    // And it got there monotonically (no oscillation while the error keeps its sign).
+    for w in trace.windows(2) {
+        assert!(w[1].2 <= w[0].2 + 1e-9, "command rose: {w:?}");
+    }
+}

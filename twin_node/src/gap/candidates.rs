@@ -1,0 +1,254 @@
+//! The candidate library: each unmodelled effect of `dem_core::plant::effects` as a column of
+//! the steady-draught residual, with its physical parameter, unit, prior (fit bounds) and the
+//! experiment that isolates it. Adding an effect means adding a variant here (and its part in
+//! the plant); the diagnosis iterates over [`Effect::ALL`].
+
+use super::emulator::{Emulator, Magnitudes};
+use dem_core::plant::effects::{
+    DepthOffset, Effects, FrictionReduction, MeasurementEffects, RollingResistance, SoilInertia,
+    SoilStrength,
+};
+use serde::{Deserialize, Serialize};
+
+/// One candidate effect.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Effect {
+    /// E1 vibration-dependent soil–steel friction reduction (DEM).
+    FrictionReduction,
+    /// E2 soil inertia ∝ v² (body).
+    SoilInertia,
+    /// E3 wheel and depth-roller rolling resistance (body).
+    RollingResistance,
+    /// E4 soil strength scale (DEM).
+    SoilStrength,
+    /// E5 digging-depth error (DEM).
+    DepthOffset,
+    /// E6 extra load-cell / PLC lag (measurement).
+    MeasurementLag,
+    /// E7a load-cell gain error (measurement).
+    SensorGain,
+    /// E7b load-cell offset (measurement).
+    SensorOffset,
+}
+
+impl Effect {
+    /// The whole library.
+    pub const ALL: [Effect; 8] = [
+        Effect::FrictionReduction,
+        Effect::SoilInertia,
+        Effect::RollingResistance,
+        Effect::SoilStrength,
+        Effect::DepthOffset,
+        Effect::MeasurementLag,
+        Effect::SensorGain,
+        Effect::SensorOffset,
+    ];
+
+    /// Short name (as in JSON).
+    pub fn name(self) -> &'static str {
+        match self {
+            Effect::FrictionReduction => "friction_reduction",
+            Effect::SoilInertia => "soil_inertia",
+            Effect::RollingResistance => "rolling_resistance",
+            Effect::SoilStrength => "soil_strength",
+            Effect::DepthOffset => "depth_offset",
+            Effect::MeasurementLag => "measurement_lag",
+            Effect::SensorGain => "sensor_gain",
+            Effect::SensorOffset => "sensor_offset",
+        }
+    }
+
+    /// Parses a short name.
+    pub fn from_name(s: &str) -> Option<Effect> {
+        Effect::ALL.iter().copied().find(|e| e.name() == s)
+    }
+
+    /// The physical parameter and its unit.
+    pub fn parameter(self) -> (&'static str, &'static str) {
+        match self {
+            Effect::FrictionReduction => ("max_reduction r", "–"),
+            Effect::SoilInertia => ("coefficient c", "–"),
+            Effect::RollingResistance => ("ratio ρ on 30 kN", "–"),
+            Effect::SoilStrength => ("cohesion scale − 1", "–"),
+            Effect::DepthOffset => ("depth error", "m"),
+            Effect::MeasurementLag => ("extra lag", "s"),
+            Effect::SensorGain => ("gain − 1", "–"),
+            Effect::SensorOffset => ("offset", "N"),
+        }
+    }
+
+    /// Where the effect acts.
+    pub fn part(self) -> &'static str {
+        match self {
+            Effect::FrictionReduction | Effect::SoilStrength | Effect::DepthOffset => "DEM",
+            Effect::SoilInertia | Effect::RollingResistance => "harvester body",
+            _ => "PLC measurement",
+        }
+    }
+
+    /// Fit bounds: the prior ranges of `effects.rs`, with sign priors where physics fixes
+    /// the sign (friction can only fall, inertia and rolling resistance only add).
+    pub fn bounds(self) -> (f64, f64) {
+        match self {
+            Effect::FrictionReduction => (0.0, 0.5),
+            Effect::SoilInertia => (0.0, 20.0),
+            Effect::RollingResistance => (0.0, 0.2),
+            Effect::SoilStrength => (-0.5, 1.0),
+            Effect::DepthOffset => (-0.05, 0.05),
+            Effect::MeasurementLag => (0.0, 2.0),
+            Effect::SensorGain => (-0.1, 0.1),
+            Effect::SensorOffset => (-3000.0, 3000.0),
+        }
+    }
+
+    /// Whether steady means carry any information on it (a linear filter keeps the mean).
+    pub fn steady_identifiable(self) -> bool {
+        self != Effect::MeasurementLag
+    }
+
+    /// The residual column at point `i`: ∂(PLC draught)/∂θ at θ = 0, N per unit.
+    pub fn column(self, em: &Emulator, i: usize) -> f64 {
+        let p = &em.points[i];
+        match self {
+            Effect::FrictionReduction => p.d_friction,
+            Effect::SoilInertia => em.inertia_column(i),
+            Effect::RollingResistance => super::emulator::WHEEL_LOAD_N,
+            Effect::SoilStrength => p.d_strength,
+            Effect::DepthOffset => p.d_depth,
+            Effect::MeasurementLag => 0.0,
+            Effect::SensorGain => p.base_n,
+            Effect::SensorOffset => 1.0,
+        }
+    }
+
+    /// Sets this effect's magnitude.
+    pub fn set(self, m: &mut Magnitudes, value: f64) {
+        match self {
+            Effect::FrictionReduction => m.friction = value,
+            Effect::SoilInertia => m.inertia = value,
+            Effect::RollingResistance => m.rolling = value,
+            Effect::SoilStrength => m.strength = value,
+            Effect::DepthOffset => m.depth = value,
+            Effect::MeasurementLag => m.lag = value,
+            Effect::SensorGain => m.gain = value,
+            Effect::SensorOffset => m.offset = value,
+        }
+    }
+
+    /// Gets this effect's magnitude.
+    pub fn get(self, m: &Magnitudes) -> f64 {
+        match self {
+            Effect::FrictionReduction => m.friction,
+            Effect::SoilInertia => m.inertia,
+            Effect::RollingResistance => m.rolling,
+            Effect::SoilStrength => m.strength,
+            Effect::DepthOffset => m.depth,
+            Effect::MeasurementLag => m.lag,
+            Effect::SensorGain => m.gain,
+            Effect::SensorOffset => m.offset,
+        }
+    }
+
+    /// Range the proof suite draws injected magnitudes from: the prior, without the part
+    /// too small to matter against field noise (sign drawn at random where both exist).
+    pub fn injection_range(self) -> (f64, f64, bool) {
+        match self {
+            Effect::FrictionReduction => (0.2, 0.5, false),
+            Effect::SoilInertia => (4.0, 15.0, false),
+            Effect::RollingResistance => (0.05, 0.15, false),
+            Effect::SoilStrength => (0.2, 0.5, true),
+            Effect::DepthOffset => (0.015, 0.04, true),
+            Effect::MeasurementLag => (0.2, 2.0, false),
+            Effect::SensorGain => (0.05, 0.1, true),
+            Effect::SensorOffset => (1000.0, 3000.0, true),
+        }
+    }
+
+    /// The twin's effects for a set of magnitudes (for a DEM re-run or an effects file).
+    pub fn to_effects(m: &Magnitudes) -> Effects {
+        let some = |x: f64| x != 0.0;
+        Effects {
+            friction_reduction: some(m.friction).then_some(FrictionReduction {
+                max_reduction: m.friction,
+            }),
+            soil_inertia: some(m.inertia).then_some(SoilInertia {
+                coefficient: m.inertia,
+            }),
+            rolling_resistance: some(m.rolling).then_some(RollingResistance {
+                coefficient: m.rolling,
+                wheel_load_n: super::emulator::WHEEL_LOAD_N,
+            }),
+            soil_strength: some(m.strength).then_some(SoilStrength {
+                scale: 1.0 + m.strength,
+            }),
+            depth_offset: some(m.depth).then_some(DepthOffset { offset_m: m.depth }),
+            measurement: MeasurementEffects {
+                extra_lag_s: m.lag,
+                gain: 1.0 + m.gain,
+                offset_n: m.offset,
+            },
+        }
+    }
+}
+
+/// The experiment that separates two effects (sim-to-real.md §2 step 4).
+pub fn separating_experiment(a: Effect, b: Effect) -> &'static str {
+    use Effect::*;
+    let (a, b) = if a <= b { (a, b) } else { (b, a) };
+    match (a, b) {
+        (RollingResistance, SensorOffset) => {
+            "tow with the shovel lifted (rolling resistance alone) and a zero reading at standstill (offset)"
+        }
+        (SoilInertia, SoilStrength) | (SoilInertia, SensorGain) | (SoilInertia, DepthOffset) => {
+            "constant-depth speed steps within one pass, over a wider speed range (a v² term cannot hide in a drift or a scale)"
+        }
+        (SoilStrength, DepthOffset) => {
+            "depth steps at fixed frequency and speed, with the depth measured (hitch position / depth roller)"
+        }
+        (SoilStrength, SensorGain) | (DepthOffset, SensorGain) => {
+            "a load-cell check with a known pull (reference dynamometer); cone-index and moisture logs for strength; measured depth"
+        }
+        (FrictionReduction, _) | (_, FrictionReduction) => {
+            "vibration on/off and amplitude steps at fixed speed (friction reduction follows the velocity ratio)"
+        }
+        (MeasurementLag, _) | (_, MeasurementLag) => {
+            "setpoint steps logged as time series (a lag shows in the step response, not in steady means)"
+        }
+        (RollingResistance, _) | (_, RollingResistance) => {
+            "tow with the shovel lifted: rolling resistance remains, the shovel's draught vanishes"
+        }
+        (SensorOffset, _) | (_, SensorOffset) => {
+            "a zero reading with the harvester at standstill (offset) and a known pull"
+        }
+        _ => "vary frequency, speed and depth independently, with repeats",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_effects_map() {
+        for e in Effect::ALL {
+            assert_eq!(Effect::from_name(e.name()), Some(e));
+            let (lo, hi) = e.bounds();
+            assert!(lo < hi);
+            let (a, b, _) = e.injection_range();
+            assert!(a >= 0.0 && b <= hi.max(-lo) + 1e-12, "{e:?}");
+        }
+        let mut m = Magnitudes::default();
+        Effect::SoilStrength.set(&mut m, 0.3);
+        Effect::SensorOffset.set(&mut m, -200.0);
+        let fx = Effect::to_effects(&m);
+        assert_eq!(fx.soil_strength.unwrap().scale, 1.3);
+        assert_eq!(fx.measurement.offset_n, -200.0);
+        assert!(fx.friction_reduction.is_none());
+        assert!(fx.validate().is_ok());
+        assert!(
+            separating_experiment(Effect::SensorOffset, Effect::RollingResistance)
+                .contains("lifted")
+        );
+    }
+}

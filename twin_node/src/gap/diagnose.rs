@@ -1,0 +1,1054 @@
+//! The diagnosis proper, on steady operating points.
+//!
+//! 1. **Align**: every field point is matched with the twin's point at the same setpoints;
+//!    both are PLC steady means (the twin's through its own PLC measurement model).
+//!    Residual r = field − twin, with σ² = (field repeatability × field)² + SE(twin)² +
+//!    quantisation²/12.
+//! 2. **Where**: per point, per frequency and speed level, bias, drift over run order.
+//! 3. **Which**: every library effect and every pair is fitted by bounded weighted least
+//!    squares (bounds = priors) on calibration folds and scored on held-out folds (leave one
+//!    frequency out, leave one speed out; never random points). A model is *admissible* when
+//!    it cuts the held-out RMSE by at least [`MIN_CV_REDUCTION`], beats the twin as is by
+//!    ΔBIC > 2 and leaves no significant lack of fit (χ² below its 99 % quantile). The best
+//!    admissible single wins; a pair only with strong evidence (ΔBIC > 6 over it). No
+//!    significant gap → "none"; a gap no admissible model explains → "unexplained".
+//! 4. **Identifiability**: cosines of the columns on the observed design, the condition
+//!    number, profile likelihoods; confounded pairs with the experiment that separates them.
+//! 5. **Shrinkage**: held-out gap before and after the chosen model, fold SEs.
+
+use super::candidates::{separating_experiment, Effect};
+use super::emulator::{Emulator, Magnitudes};
+use super::field::{levels, FieldPoint};
+use super::linalg::{bounded_lsq, chi2_quantile, t975};
+use super::{GapError, Result};
+use serde::Serialize;
+
+/// Smallest held-out RMSE reduction that counts as explaining the gap.
+pub const MIN_CV_REDUCTION: f64 = 0.3;
+/// Cosine above which two columns are practically indistinguishable on the design.
+pub const CONFOUND_COSINE: f64 = 0.95;
+/// PLC draught resolution, N.
+const QUANTUM_N: f64 = 10.0;
+
+/// Held-out blocks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Holdout {
+    /// Leave one frequency out.
+    Frequency,
+    /// Leave one speed out.
+    Speed,
+    /// Both schemes, every point held out twice.
+    Both,
+}
+
+impl Holdout {
+    /// Parses `frequency`, `speed` or `both`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "frequency" => Ok(Holdout::Frequency),
+            "speed" => Ok(Holdout::Speed),
+            "both" => Ok(Holdout::Both),
+            _ => Err(GapError::Design(format!(
+                "unknown holdout '{s}': use frequency, speed or both"
+            ))),
+        }
+    }
+}
+
+/// Options of a diagnosis.
+#[derive(Clone, Debug, Serialize)]
+pub struct Options {
+    /// Held-out blocks.
+    pub holdout: Holdout,
+    /// Assumed repeatability of a field steady mean (fraction, 1 SD).
+    pub field_noise_frac: f64,
+    /// The library to choose from.
+    pub library: Vec<Effect>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            holdout: Holdout::Both,
+            field_noise_frac: 0.02,
+            library: Effect::ALL.to_vec(),
+        }
+    }
+}
+
+/// One aligned operating point.
+#[derive(Clone, Debug, Serialize)]
+pub struct Obs {
+    /// Frequency, Hz.
+    pub frequency_hz: f64,
+    /// Speed, km/h.
+    pub speed_kmh: f64,
+    /// Run order.
+    pub order: usize,
+    /// Field draught, N.
+    pub field_n: f64,
+    /// Twin PLC draught, N.
+    pub twin_n: f64,
+    /// SE of the twin mean, N.
+    pub twin_se_n: f64,
+    /// 1-SD uncertainty of the residual independent between points, N.
+    pub sigma_n: f64,
+    /// 1-SD of the twin's packing scale common to all points, N (fully correlated).
+    pub common_n: f64,
+    /// Field − twin, N.
+    pub residual_n: f64,
+    /// Index into the emulator.
+    #[serde(skip)]
+    pub em: usize,
+}
+
+/// Aligns field points with the twin's.
+pub fn align(field: &[FieldPoint], em: &Emulator, noise_frac: f64) -> Result<Vec<Obs>> {
+    if !(noise_frac.is_finite() && noise_frac >= 0.0) {
+        return Err(GapError::Design(format!(
+            "field noise {noise_frac} must be >= 0"
+        )));
+    }
+    field
+        .iter()
+        .map(|p| {
+            let i = em.index(p.frequency_hz, p.speed_kmh).ok_or_else(|| {
+                GapError::Cache(format!(
+                    "no twin run at {} Hz, {} km/h (set '{}'); run `twin gap sweep --field <this file>`",
+                    p.frequency_hz, p.speed_kmh, em.set
+                ))
+            })?;
+            let twin = em.points[i].base_n;
+            let (se, common) = em.base_se_split(i);
+            let sigma = ((noise_frac * p.draught_n).powi(2) + se * se + QUANTUM_N.powi(2) / 12.0).sqrt();
+            Ok(Obs {
+                frequency_hz: p.frequency_hz,
+                speed_kmh: p.speed_kmh,
+                order: p.order,
+                field_n: p.draught_n,
+                twin_n: twin,
+                twin_se_n: se,
+                sigma_n: sigma,
+                common_n: common,
+                residual_n: p.draught_n - twin,
+                em: i,
+            })
+        })
+        .collect()
+}
+
+/// A held-out block.
+#[derive(Clone, Debug, Serialize)]
+pub struct Fold {
+    /// E.g. "frequency 9.75 Hz".
+    pub name: String,
+    /// Scheme.
+    pub scheme: Holdout,
+    /// Held-out observation indices.
+    pub held: Vec<usize>,
+}
+
+/// The folds of a holdout scheme; needs two levels or more and at least three calibration
+/// points in every fold.
+pub fn folds(obs: &[Obs], h: Holdout) -> Result<Vec<Fold>> {
+    let mut out = Vec::new();
+    let schemes: &[Holdout] = match h {
+        Holdout::Both => &[Holdout::Frequency, Holdout::Speed],
+        Holdout::Frequency => &[Holdout::Frequency],
+        Holdout::Speed => &[Holdout::Speed],
+    };
+    for &s in schemes {
+        let key = |o: &Obs| {
+            if s == Holdout::Frequency {
+                o.frequency_hz
+            } else {
+                o.speed_kmh
+            }
+        };
+        let lv = levels(obs.iter().map(key));
+        let (what, unit) = if s == Holdout::Frequency {
+            ("frequency", "Hz")
+        } else {
+            ("speed", "km/h")
+        };
+        if lv.len() < 2 {
+            return Err(GapError::Design(format!(
+                "leave-one-{what}-out needs two {what} levels or more; the data has {}",
+                lv.len()
+            )));
+        }
+        for l in lv {
+            let held: Vec<usize> = (0..obs.len())
+                .filter(|&i| (key(&obs[i]) - l).abs() < 1e-6)
+                .collect();
+            if obs.len() - held.len() < 3 {
+                return Err(GapError::Design(format!(
+                    "holding out {what} {l} {unit} leaves {} calibration points (3 needed)",
+                    obs.len() - held.len()
+                )));
+            }
+            out.push(Fold {
+                name: format!("{what} {l} {unit}"),
+                scheme: s,
+                held,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Fit and held-out score of one model (a set of effects; empty = the twin as is).
+#[derive(Clone, Debug, Serialize)]
+pub struct ModelScore {
+    /// Effects in the model.
+    pub effects: Vec<Effect>,
+    /// Magnitudes fitted on all points.
+    pub theta: Vec<f64>,
+    /// Which sit on a prior bound.
+    pub at_bound: Vec<bool>,
+    /// χ² of the fit on all points.
+    pub chi2: f64,
+    /// BIC with known σ: χ² + k ln n.
+    pub bic: f64,
+    /// Lack of fit: χ² below its 99 % quantile with n − k degrees of freedom.
+    pub fits: bool,
+    /// Held-out RMSE, N.
+    pub cv_rmse: f64,
+    /// Held-out RMSE reduction against the twin as is (fraction).
+    pub cv_reduction: f64,
+    /// Held-out RMSE per fold, N.
+    pub fold_rmse: Vec<f64>,
+    /// Held-out predictions of the residual: (fold, observation, prediction).
+    #[serde(skip)]
+    pub heldout: Vec<(usize, usize, f64)>,
+    /// Fold fits (magnitudes per fold).
+    #[serde(skip)]
+    pub fold_theta: Vec<Vec<f64>>,
+    /// Passes every admissibility test.
+    pub admissible: bool,
+}
+
+/// Whitens vectors over the observations `idx` with the residual covariance
+/// Σ = diag(σ²) + c cᵀ (c = the twin's common packing scale): returns L⁻¹ v for Σ = L Lᵀ, so
+/// unit-weight least squares on the result is generalised least squares.
+pub fn whiten(obs: &[Obs], idx: &[usize], vecs: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let m = idx.len();
+    let cov = nalgebra::DMatrix::from_fn(m, m, |a, b| {
+        let (oa, ob) = (&obs[idx[a]], &obs[idx[b]]);
+        oa.common_n * ob.common_n + if a == b { oa.sigma_n.powi(2) } else { 0.0 }
+    });
+    let chol = nalgebra::linalg::Cholesky::new(cov).expect("covariance is positive definite");
+    let l = chol.l();
+    vecs.iter()
+        .map(|v| {
+            let z = l
+                .solve_lower_triangular(&nalgebra::DVector::from_column_slice(v))
+                .expect("triangular solve");
+            z.iter().copied().collect()
+        })
+        .collect()
+}
+
+fn columns(em: &Emulator, obs: &[Obs], effects: &[Effect], idx: &[usize]) -> Vec<Vec<f64>> {
+    effects
+        .iter()
+        .map(|e| idx.iter().map(|&i| e.column(em, obs[i].em)).collect())
+        .collect()
+}
+
+fn fit_on(em: &Emulator, obs: &[Obs], effects: &[Effect], idx: &[usize]) -> super::linalg::Bounded {
+    let mut cols = columns(em, obs, effects, idx);
+    cols.push(idx.iter().map(|&i| obs[i].residual_n).collect());
+    let mut wv = whiten(obs, idx, &cols);
+    let y = wv.pop().expect("residual column");
+    let w = vec![1.0; idx.len()];
+    let b: Vec<(f64, f64)> = effects.iter().map(|e| e.bounds()).collect();
+    bounded_lsq(&wv, &y, &w, &b)
+}
+
+/// Fits a model on all points and scores it on the folds.
+pub fn score_model(
+    em: &Emulator,
+    obs: &[Obs],
+    folds: &[Fold],
+    effects: &[Effect],
+    null_cv: Option<f64>,
+) -> ModelScore {
+    let n = obs.len();
+    let all: Vec<usize> = (0..n).collect();
+    let full = fit_on(em, obs, effects, &all);
+    let k = effects.len();
+    let mut heldout = Vec::new();
+    let mut fold_rmse = Vec::new();
+    let mut fold_theta = Vec::new();
+    let mut sse = 0.0;
+    let mut cnt = 0usize;
+    for (fi, f) in folds.iter().enumerate() {
+        let train: Vec<usize> = all
+            .iter()
+            .copied()
+            .filter(|i| !f.held.contains(i))
+            .collect();
+        let fit = fit_on(em, obs, effects, &train);
+        let mut s = 0.0;
+        for &i in &f.held {
+            let p: f64 = effects
+                .iter()
+                .zip(&fit.theta)
+                .map(|(e, t)| e.column(em, obs[i].em) * t)
+                .sum();
+            let e = obs[i].residual_n - p;
+            s += e * e;
+            heldout.push((fi, i, p));
+        }
+        sse += s;
+        cnt += f.held.len();
+        fold_rmse.push((s / f.held.len() as f64).sqrt());
+        fold_theta.push(fit.theta);
+    }
+    let cv_rmse = (sse / cnt.max(1) as f64).sqrt();
+    let dof = n.saturating_sub(k).max(1) as f64;
+    let fits = full.chi2 <= chi2_quantile(dof, 0.99);
+    ModelScore {
+        effects: effects.to_vec(),
+        theta: full.theta,
+        at_bound: full.at_bound,
+        chi2: full.chi2,
+        bic: full.chi2 + k as f64 * (n as f64).ln(),
+        fits,
+        cv_rmse,
+        cv_reduction: null_cv.map(|c| 1.0 - cv_rmse / c).unwrap_or(0.0),
+        fold_rmse,
+        heldout,
+        fold_theta,
+        admissible: false,
+    }
+}
+
+/// Mean with a 95 % interval.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Interval {
+    /// Estimate.
+    pub mean: f64,
+    /// Lower 95 % bound.
+    pub lo: f64,
+    /// Upper 95 % bound.
+    pub hi: f64,
+}
+
+/// Residual on one level of a factor.
+#[derive(Clone, Debug, Serialize)]
+pub struct LevelGap {
+    /// Level value.
+    pub level: f64,
+    /// Mean residual with a 95 % interval (from the σ model), N.
+    pub residual: Interval,
+    /// Mean relative residual, %.
+    pub relative_pct: f64,
+}
+
+/// Where the gap lies.
+#[derive(Clone, Debug, Serialize)]
+pub struct Breakdown {
+    /// Mean residual with a t interval from the residuals' spread, N.
+    pub bias: Interval,
+    /// Mean relative residual, %.
+    pub bias_pct: f64,
+    /// RMS residual, N.
+    pub rms_n: f64,
+    /// χ² of the twin as is.
+    pub chi2_null: f64,
+    /// 99 % quantile it is compared with.
+    pub chi2_null_limit: f64,
+    /// The gap exceeds the noise.
+    pub significant: bool,
+    /// By frequency.
+    pub by_frequency: Vec<LevelGap>,
+    /// By speed.
+    pub by_speed: Vec<LevelGap>,
+    /// Slope of the relative residual over run order, % per run, with 95 % interval.
+    pub drift_pct_per_run: Interval,
+    /// Largest |field power − draught × speed| / power (consistency of the field file).
+    pub power_consistency: Option<f64>,
+}
+
+fn level_gaps(obs: &[Obs], key: impl Fn(&Obs) -> f64) -> Vec<LevelGap> {
+    levels(obs.iter().map(&key))
+        .into_iter()
+        .map(|l| {
+            let g: Vec<&Obs> = obs.iter().filter(|o| (key(o) - l).abs() < 1e-6).collect();
+            let n = g.len() as f64;
+            let m = g.iter().map(|o| o.residual_n).sum::<f64>() / n;
+            let se = g.iter().map(|o| o.sigma_n.powi(2)).sum::<f64>().sqrt() / n;
+            LevelGap {
+                level: l,
+                residual: Interval {
+                    mean: m,
+                    lo: m - 1.96 * se,
+                    hi: m + 1.96 * se,
+                },
+                relative_pct: 100.0 * g.iter().map(|o| o.residual_n / o.twin_n).sum::<f64>() / n,
+            }
+        })
+        .collect()
+}
+
+/// Where the gap lies.
+pub fn breakdown(obs: &[Obs], field: &[FieldPoint]) -> Breakdown {
+    let n = obs.len() as f64;
+    let r: Vec<f64> = obs.iter().map(|o| o.residual_n).collect();
+    let m = r.iter().sum::<f64>() / n;
+    let sd = if obs.len() > 1 {
+        (r.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        f64::NAN
+    };
+    let h = t975(obs.len().saturating_sub(1)) * sd / n.sqrt();
+    let all: Vec<usize> = (0..obs.len()).collect();
+    let chi2_null: f64 = whiten(obs, &all, &[r.clone()])[0]
+        .iter()
+        .map(|z| z * z)
+        .sum();
+    let lim = chi2_quantile(n, 0.99);
+    // Drift: least-squares slope of the relative residual on run order.
+    let x: Vec<f64> = obs.iter().map(|o| o.order as f64).collect();
+    let y: Vec<f64> = obs
+        .iter()
+        .map(|o| 100.0 * o.residual_n / o.twin_n)
+        .collect();
+    let (xm, ym) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let sxx: f64 = x.iter().map(|a| (a - xm).powi(2)).sum();
+    let slope = if sxx > 0.0 {
+        x.iter()
+            .zip(&y)
+            .map(|(a, b)| (a - xm) * (b - ym))
+            .sum::<f64>()
+            / sxx
+    } else {
+        0.0
+    };
+    let res2: f64 = x
+        .iter()
+        .zip(&y)
+        .map(|(a, b)| (b - ym - slope * (a - xm)).powi(2))
+        .sum();
+    let se_slope = if obs.len() > 2 && sxx > 0.0 {
+        (res2 / (n - 2.0) / sxx).sqrt()
+    } else {
+        f64::NAN
+    };
+    let ts = t975(obs.len().saturating_sub(2));
+    let power = field
+        .iter()
+        .filter_map(|p| {
+            p.drawbar_kw
+                .map(|kw| ((kw - p.draught_n * p.speed_kmh / 3600.0) / kw).abs())
+        })
+        .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.max(b))));
+    Breakdown {
+        bias: Interval {
+            mean: m,
+            lo: m - h,
+            hi: m + h,
+        },
+        bias_pct: 100.0 * obs.iter().map(|o| o.residual_n / o.twin_n).sum::<f64>() / n,
+        rms_n: (r.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
+        chi2_null,
+        chi2_null_limit: lim,
+        significant: chi2_null > lim,
+        by_frequency: level_gaps(obs, |o| o.frequency_hz),
+        by_speed: level_gaps(obs, |o| o.speed_kmh),
+        drift_pct_per_run: Interval {
+            mean: slope,
+            lo: slope - ts * se_slope,
+            hi: slope + ts * se_slope,
+        },
+        power_consistency: power,
+    }
+}
+
+/// A pair the design cannot tell apart.
+#[derive(Clone, Debug, Serialize)]
+pub struct Confounded {
+    /// First effect.
+    pub a: Effect,
+    /// Second effect.
+    pub b: Effect,
+    /// Weighted (uncentred) cosine of their columns on the design.
+    pub cosine: f64,
+    /// The experiment that would separate them.
+    pub experiment: String,
+}
+
+/// Profile likelihood of one magnitude.
+#[derive(Clone, Debug, Serialize)]
+pub struct Profile {
+    /// Effect profiled.
+    pub effect: Effect,
+    /// Nuisance effect optimised at each grid value (None: single).
+    pub nuisance: Option<Effect>,
+    /// Grid of magnitudes.
+    pub grid: Vec<f64>,
+    /// Δχ² along it.
+    pub delta_chi2: Vec<f64>,
+    /// 95 % profile interval (Δχ² ≤ 3.84) within the prior.
+    pub interval: (f64, f64),
+    /// Interval covers more than half of the prior range.
+    pub flat: bool,
+}
+
+/// Identifiability on the observed design.
+#[derive(Clone, Debug, Serialize)]
+pub struct Identifiability {
+    /// Effects whose columns are non-zero on the design.
+    pub effects: Vec<Effect>,
+    /// Cosine matrix (same order).
+    pub cosine: Vec<Vec<f64>>,
+    /// Condition number of the unit-normalised weighted column matrix.
+    pub condition_number: f64,
+    /// Confounded pairs.
+    pub confounded: Vec<Confounded>,
+    /// Effects the data cannot see at all, and why.
+    pub invisible: Vec<(Effect, String)>,
+    /// Single-effect profiles.
+    pub profiles: Vec<Profile>,
+    /// Profiles of the chosen effect with each confounder free.
+    pub pair_profiles: Vec<Profile>,
+}
+
+/// Profile of `e` with `nuisance` re-fitted at each grid value.
+pub fn profile(em: &Emulator, obs: &[Obs], e: Effect, nuisance: Option<Effect>) -> Profile {
+    let (lo, hi) = e.bounds();
+    let g = 41;
+    let grid: Vec<f64> = (0..g)
+        .map(|k| lo + (hi - lo) * k as f64 / (g - 1) as f64)
+        .collect();
+    let all: Vec<usize> = (0..obs.len()).collect();
+    let w = vec![1.0; obs.len()];
+    let mut vecs = vec![
+        obs.iter().map(|o| o.residual_n).collect::<Vec<f64>>(),
+        obs.iter().map(|o| e.column(em, o.em)).collect(),
+    ];
+    if let Some(u) = nuisance {
+        vecs.push(obs.iter().map(|o| u.column(em, o.em)).collect());
+    }
+    let z = whiten(obs, &all, &vecs);
+    let chi: Vec<f64> = grid
+        .iter()
+        .map(|&t| {
+            let y: Vec<f64> = z[0].iter().zip(&z[1]).map(|(r, c)| r - t * c).collect();
+            match nuisance {
+                None => y.iter().map(|a| a * a).sum(),
+                Some(u) => bounded_lsq(&[z[2].clone()], &y, &w, &[u.bounds()]).chi2,
+            }
+        })
+        .collect();
+    let min = chi.iter().cloned().fold(f64::INFINITY, f64::min);
+    let d: Vec<f64> = chi.iter().map(|c| c - min).collect();
+    let inside: Vec<f64> = grid
+        .iter()
+        .zip(&d)
+        .filter(|(_, d)| **d <= 3.84)
+        .map(|(g, _)| *g)
+        .collect();
+    let interval = (
+        inside.first().copied().unwrap_or(lo),
+        inside.last().copied().unwrap_or(hi),
+    );
+    Profile {
+        effect: e,
+        nuisance,
+        flat: interval.1 - interval.0 > 0.5 * (hi - lo),
+        grid,
+        delta_chi2: d,
+        interval,
+    }
+}
+
+/// Column geometry and profiles.
+pub fn identifiability(
+    em: &Emulator,
+    obs: &[Obs],
+    library: &[Effect],
+    chosen: &[Effect],
+) -> Identifiability {
+    let all: Vec<usize> = (0..obs.len()).collect();
+    let mut effects = Vec::new();
+    let mut invisible = Vec::new();
+    let mut cols = Vec::new();
+    for &e in library {
+        let raw: Vec<f64> = obs.iter().map(|o| e.column(em, o.em)).collect();
+        let c = whiten(obs, &all, &[raw]).pop().expect("one column");
+        let norm = c.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if !e.steady_identifiable() {
+            invisible.push((e, "a linear load-cell filter leaves steady means unchanged: identifiable only from setpoint steps (time series)".to_string()));
+        } else if norm < 1e-9 {
+            invisible.push((
+                e,
+                "its column is zero at every observed point (e.g. velocity ratio ≤ 1 everywhere)"
+                    .to_string(),
+            ));
+        } else {
+            effects.push(e);
+            cols.push(c.iter().map(|x| x / norm).collect::<Vec<f64>>());
+        }
+    }
+    let k = effects.len();
+    let cosine: Vec<Vec<f64>> = (0..k)
+        .map(|a| {
+            (0..k)
+                .map(|b| cols[a].iter().zip(&cols[b]).map(|(x, y)| x * y).sum())
+                .collect()
+        })
+        .collect();
+    let mut confounded = Vec::new();
+    for a in 0..k {
+        for b in a + 1..k {
+            if cosine[a][b].abs() >= CONFOUND_COSINE {
+                confounded.push(Confounded {
+                    a: effects[a],
+                    b: effects[b],
+                    cosine: cosine[a][b],
+                    experiment: separating_experiment(effects[a], effects[b]).to_string(),
+                });
+            }
+        }
+    }
+    let condition_number = if k > 0 {
+        let m = nalgebra::DMatrix::from_fn(obs.len(), k, |i, j| cols[j][i]);
+        let sv = m.singular_values();
+        let (mx, mn) = sv
+            .iter()
+            .fold((0.0f64, f64::INFINITY), |(a, b), &s| (a.max(s), b.min(s)));
+        if mn > 0.0 {
+            mx / mn
+        } else {
+            f64::INFINITY
+        }
+    } else {
+        f64::NAN
+    };
+    let profiles = effects.iter().map(|&e| profile(em, obs, e, None)).collect();
+    let mut pair_profiles = Vec::new();
+    for &c in chosen {
+        for &u in &effects {
+            if u != c && chosen.len() == 1 {
+                let ia = effects.iter().position(|x| *x == c);
+                let ib = effects.iter().position(|x| *x == u);
+                if let (Some(ia), Some(ib)) = (ia, ib) {
+                    if cosine[ia][ib].abs() >= 0.9 {
+                        pair_profiles.push(profile(em, obs, c, Some(u)));
+                    }
+                }
+            }
+        }
+    }
+    Identifiability {
+        effects,
+        cosine,
+        condition_number,
+        confounded,
+        invisible,
+        profiles,
+        pair_profiles,
+    }
+}
+
+/// The outcome.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// The gap is within the noise: nothing to attribute.
+    None,
+    /// Attributed to library effect(s).
+    Attributed,
+    /// A significant gap that no admissible model explains (structured residual).
+    Unexplained,
+}
+
+/// Held-out gap before and after the chosen model.
+#[derive(Clone, Debug, Serialize)]
+pub struct Shrinkage {
+    /// Source: "emulator" or "DEM re-run".
+    pub source: String,
+    /// Held-out RMS gap before, N, and its fold SE.
+    pub before_rmse: (f64, f64),
+    /// After, N, and its fold SE.
+    pub after_rmse: (f64, f64),
+    /// Fraction of the held-out RMS gap removed, with a fold-jackknife SE.
+    pub fraction_removed: (f64, f64),
+    /// Per held-out prediction: (fold, observation, gap before, gap after), N.
+    pub per_point: Vec<(usize, usize, f64, f64)>,
+}
+
+/// Shrinkage from held-out (before, after) pairs with fold labels.
+pub fn shrinkage(
+    source: &str,
+    per_point: Vec<(usize, usize, f64, f64)>,
+    nfolds: usize,
+) -> Shrinkage {
+    let rms = |v: &[(usize, usize, f64, f64)], after: bool| -> f64 {
+        (v.iter()
+            .map(|p| if after { p.3 * p.3 } else { p.2 * p.2 })
+            .sum::<f64>()
+            / v.len().max(1) as f64)
+            .sqrt()
+    };
+    let fold_rms = |after: bool| -> Vec<f64> {
+        (0..nfolds)
+            .map(|f| {
+                let s: Vec<_> = per_point.iter().copied().filter(|p| p.0 == f).collect();
+                rms(&s, after)
+            })
+            .collect()
+    };
+    let se = |v: &[f64]| -> f64 {
+        let n = v.len() as f64;
+        if v.len() < 2 {
+            return f64::NAN;
+        }
+        let m = v.iter().sum::<f64>() / n;
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt()
+    };
+    let b = rms(&per_point, false);
+    let a = rms(&per_point, true);
+    let frac = if b > 0.0 { 1.0 - a / b } else { 0.0 };
+    // Jackknife over folds for the fraction.
+    let jk: Vec<f64> = (0..nfolds)
+        .map(|f| {
+            let s: Vec<_> = per_point.iter().copied().filter(|p| p.0 != f).collect();
+            let (bb, aa) = (rms(&s, false), rms(&s, true));
+            if bb > 0.0 {
+                1.0 - aa / bb
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let nj = jk.len() as f64;
+    let jm = jk.iter().sum::<f64>() / nj.max(1.0);
+    let jse = if jk.len() > 1 {
+        ((nj - 1.0) / nj * jk.iter().map(|x| (x - jm).powi(2)).sum::<f64>()).sqrt()
+    } else {
+        f64::NAN
+    };
+    Shrinkage {
+        source: source.into(),
+        before_rmse: (b, se(&fold_rms(false))),
+        after_rmse: (a, se(&fold_rms(true))),
+        fraction_removed: (frac, jse),
+        per_point,
+    }
+}
+
+/// A complete diagnosis.
+#[derive(Clone, Debug, Serialize)]
+pub struct Diagnosis {
+    /// Options used.
+    pub options: Options,
+    /// Aligned points.
+    pub points: Vec<Obs>,
+    /// Where.
+    pub breakdown: Breakdown,
+    /// Folds.
+    pub folds: Vec<Fold>,
+    /// The twin as is.
+    pub null: ModelScore,
+    /// All models, best held-out RMSE first.
+    pub ranking: Vec<ModelScore>,
+    /// Outcome.
+    pub verdict: Verdict,
+    /// Chosen effects (attributed) or the best partial model (unexplained).
+    pub chosen: Vec<Effect>,
+    /// Their magnitudes (fit on all points).
+    pub magnitudes: Magnitudes,
+    /// Effects that explain the gap as well as the chosen one on this design.
+    pub equally_good: Vec<Effect>,
+    /// Identifiability report.
+    pub identifiability: Identifiability,
+    /// Held-out shrinkage of the chosen (or best partial) model.
+    pub shrinkage: Option<Shrinkage>,
+    /// One-paragraph conclusion.
+    pub summary: String,
+}
+
+/// Runs the diagnosis.
+pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Diagnosis> {
+    let obs = align(field, em, opt.field_noise_frac)?;
+    let folds = folds(&obs, opt.holdout)?;
+    let bd = breakdown(&obs, field);
+    let null = score_model(em, &obs, &folds, &[], None);
+    let lib: Vec<Effect> = opt
+        .library
+        .iter()
+        .copied()
+        .filter(|e| e.steady_identifiable() && obs.iter().any(|o| e.column(em, o.em).abs() > 1e-9))
+        .collect();
+    let mut models = Vec::new();
+    for (a, &ea) in lib.iter().enumerate() {
+        models.push(vec![ea]);
+        for &eb in &lib[a + 1..] {
+            models.push(vec![ea, eb]);
+        }
+    }
+    let n = obs.len() as f64;
+    let mut ranking: Vec<ModelScore> = models
+        .iter()
+        .map(|m| {
+            let mut s = score_model(em, &obs, &folds, m, Some(null.cv_rmse));
+            s.admissible = s.cv_reduction >= MIN_CV_REDUCTION && s.bic < null.bic - 2.0 && s.fits;
+            s
+        })
+        .collect();
+    ranking.sort_by(|a, b| a.cv_rmse.total_cmp(&b.cv_rmse));
+    let best_single = ranking
+        .iter()
+        .find(|m| m.effects.len() == 1 && m.admissible)
+        .cloned();
+    let best_pair = ranking
+        .iter()
+        .find(|m| m.effects.len() == 2 && m.admissible)
+        .cloned();
+    let chosen_model: Option<ModelScore> = match (&best_single, &best_pair) {
+        _ if !bd.significant => None,
+        (Some(s), Some(p)) if p.bic < s.bic - 6.0 && p.cv_rmse < 0.8 * s.cv_rmse => Some(p.clone()),
+        (Some(s), _) => Some(s.clone()),
+        (None, Some(p)) => Some(p.clone()),
+        (None, None) => None,
+    };
+    let verdict = if !bd.significant {
+        Verdict::None
+    } else if chosen_model.is_some() {
+        Verdict::Attributed
+    } else {
+        Verdict::Unexplained
+    };
+    // The model reported: the chosen one, or the best partial one for "unexplained".
+    let shown = chosen_model.clone().or_else(|| {
+        (verdict == Verdict::Unexplained)
+            .then(|| ranking.iter().find(|m| m.effects.len() == 1).cloned())
+            .flatten()
+    });
+    let mut magnitudes = Magnitudes::default();
+    let chosen = shown
+        .as_ref()
+        .map(|m| m.effects.clone())
+        .unwrap_or_default();
+    if let Some(m) = &shown {
+        for (e, t) in m.effects.iter().zip(&m.theta) {
+            e.set(&mut magnitudes, *t);
+        }
+    }
+    let ident = identifiability(em, &obs, &opt.library, &chosen);
+    let mut equally_good = Vec::new();
+    if let (Some(m), Verdict::Attributed) = (&chosen_model, verdict) {
+        if m.effects.len() == 1 {
+            let e = m.effects[0];
+            for s in ranking
+                .iter()
+                .filter(|s| s.effects.len() == 1 && s.effects[0] != e)
+            {
+                let confounded = ident.confounded.iter().any(|c| {
+                    (c.a == e && c.b == s.effects[0]) || (c.b == e && c.a == s.effects[0])
+                });
+                // Equally good: admissible with held-out RMSE within 15 % and not clearly
+                // worse by BIC, or columns confounded on the design and admissible.
+                if s.admissible
+                    && ((s.cv_rmse <= 1.15 * m.cv_rmse && s.bic < m.bic + 6.0) || confounded)
+                {
+                    equally_good.push(s.effects[0]);
+                }
+            }
+        }
+    }
+    let shrink = shown.as_ref().map(|m| {
+        let pp = m
+            .heldout
+            .iter()
+            .map(|&(f, i, p)| (f, i, obs[i].residual_n, obs[i].residual_n - p))
+            .collect();
+        shrinkage("emulator", pp, folds.len())
+    });
+    let summary = summarise(
+        &bd,
+        verdict,
+        &chosen,
+        &magnitudes,
+        &equally_good,
+        &ident,
+        shrink.as_ref(),
+        n,
+    );
+    Ok(Diagnosis {
+        options: opt.clone(),
+        points: obs,
+        breakdown: bd,
+        folds,
+        null,
+        ranking,
+        verdict,
+        chosen,
+        magnitudes,
+        equally_good,
+        identifiability: ident,
+        shrinkage: shrink,
+        summary,
+    })
+}
+
+/// Human-readable magnitude.
+pub fn fmt_magnitude(e: Effect, v: f64) -> String {
+    match e {
+        Effect::FrictionReduction => format!("r = {v:.2}"),
+        Effect::SoilInertia => format!("c = {v:.1}"),
+        Effect::RollingResistance => {
+            format!("ρ = {v:.3} ({:.0} N)", v * super::emulator::WHEEL_LOAD_N)
+        }
+        Effect::SoilStrength => format!("cohesion × {:.2}", 1.0 + v),
+        Effect::DepthOffset => format!("{:+.1} mm", v * 1000.0),
+        Effect::MeasurementLag => format!("{v:.2} s"),
+        Effect::SensorGain => format!("gain {:.3}", 1.0 + v),
+        Effect::SensorOffset => format!("{v:+.0} N"),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn summarise(
+    bd: &Breakdown,
+    verdict: Verdict,
+    chosen: &[Effect],
+    m: &Magnitudes,
+    eq: &[Effect],
+    id: &Identifiability,
+    sh: Option<&Shrinkage>,
+    n: f64,
+) -> String {
+    let mut s = format!(
+        "Field − twin: mean {:+.0} N ({:+.1} %, 95 % CI {:+.0} to {:+.0} N), RMS {:.0} N over {} points; χ² {:.1} against a 99 % noise limit of {:.1}. ",
+        bd.bias.mean, bd.bias_pct, bd.bias.lo, bd.bias.hi, bd.rms_n, n, bd.chi2_null, bd.chi2_null_limit
+    );
+    let names = |v: &[Effect]| v.iter().map(|e| e.name()).collect::<Vec<_>>().join(" + ");
+    match verdict {
+        Verdict::None => s += "The gap is within the noise: no effect is attributed.",
+        Verdict::Attributed => {
+            s += &format!(
+                "Attributed to {} ({}).",
+                names(chosen),
+                chosen
+                    .iter()
+                    .map(|e| fmt_magnitude(*e, e.get(m)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+            if !eq.is_empty() {
+                s += &format!(" The data cannot tell it apart from {}.", names(eq));
+            }
+        }
+        Verdict::Unexplained => {
+            s += "No library effect or pair explains it on held-out blocks without leaving structure: unexplained";
+            if !chosen.is_empty() {
+                s += &format!(" (best partial: {})", names(chosen));
+            }
+            s += ".";
+        }
+    }
+    if let Some(sh) = sh {
+        s += &format!(
+            " Held-out gap {:.0} → {:.0} N ({:.0} ± {:.0} % removed, {}).",
+            sh.before_rmse.0,
+            sh.after_rmse.0,
+            100.0 * sh.fraction_removed.0,
+            100.0 * sh.fraction_removed.1,
+            sh.source
+        );
+    }
+    if !id.confounded.is_empty() {
+        s += &format!(
+            " {} confounded pair(s) on this design.",
+            id.confounded.len()
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gap::emulator::tests::synthetic_cache;
+
+    fn field_from(em: &Emulator, m: &Magnitudes, scale: f64) -> Vec<FieldPoint> {
+        em.points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| FieldPoint {
+                frequency_hz: p.frequency_hz,
+                speed_kmh: p.speed_kmh,
+                draught_n: scale * em.plc_draught(i, m),
+                drawbar_kw: None,
+                order: i,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn null_gives_none_and_offset_is_attributed() {
+        let em = Emulator::from_cache(&synthetic_cache("twin", 1, 0.0)).unwrap();
+        let d = diagnose(
+            &field_from(&em, &Magnitudes::default(), 1.0),
+            &em,
+            &Options::default(),
+        )
+        .unwrap();
+        assert_eq!(d.verdict, Verdict::None);
+        assert!(d.chosen.is_empty());
+        let m = Magnitudes {
+            offset: 2500.0,
+            ..Magnitudes::default()
+        };
+        let d = diagnose(&field_from(&em, &m, 1.0), &em, &Options::default()).unwrap();
+        assert_eq!(d.verdict, Verdict::Attributed);
+        // A constant offset and a speed-independent rolling resistance are the same column.
+        let c = &d.chosen;
+        assert!(
+            c == &[Effect::SensorOffset] || c == &[Effect::RollingResistance],
+            "{c:?}"
+        );
+        assert!(d
+            .identifiability
+            .confounded
+            .iter()
+            .any(|p| p.a == Effect::RollingResistance
+                && p.b == Effect::SensorOffset
+                && p.experiment.contains("lifted")));
+        let sh = d.shrinkage.unwrap();
+        assert!(sh.fraction_removed.0 > 0.9, "{sh:?}");
+        assert!(d
+            .identifiability
+            .invisible
+            .iter()
+            .any(|(e, _)| *e == Effect::MeasurementLag));
+    }
+
+    #[test]
+    fn holdout_needs_levels() {
+        let em = Emulator::from_cache(&synthetic_cache("twin", 1, 0.0)).unwrap();
+        let f: Vec<FieldPoint> = field_from(&em, &Magnitudes::default(), 1.0)
+            .into_iter()
+            .filter(|p| p.speed_kmh == 2.0)
+            .collect();
+        let opt = Options {
+            holdout: Holdout::Speed,
+            ..Options::default()
+        };
+        let e = diagnose(&f, &em, &opt).unwrap_err().to_string();
+        assert!(e.contains("two speed levels"), "{e}");
+        let opt = Options {
+            holdout: Holdout::Frequency,
+            ..Options::default()
+        };
+        let e = diagnose(&f[..2], &em, &opt).unwrap_err().to_string();
+        assert!(e.contains("calibration points"), "{e}");
+        assert!(Holdout::parse("random").is_err());
+    }
+}

@@ -1,0 +1,533 @@
+//! The withheld-effect proof suite (sim-to-real.md §3): "field" data from a *different* twin
+//! configuration (the `truth` cache: another packing seed and a 22 mm instead of 20 mm base
+//! radius, so the diagnosis never sees its own model), with one effect injected at a
+//! magnitude drawn from its prior, or none, or an effect outside the library, plus field
+//! noise and PLC quantisation. The diagnoser gets the numbers only.
+//!
+//! Scores: first-named accuracy for single in-library effects (strict, and "within the
+//! named equally-good group"), false attributions on nulls, "unexplained" on out-of-library
+//! cases, magnitude error and profile-interval coverage, held-out shrinkage, and
+//! leave-one-effect-out (injected effect removed from the library).
+
+use super::candidates::Effect;
+use super::diagnose::{diagnose, Options, Verdict};
+use super::emulator::{Emulator, Magnitudes};
+use super::field::FieldPoint;
+use super::linalg::{quantise_n, Rng};
+use super::Result;
+use serde::Serialize;
+
+/// What a trial injects.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind", content = "effect")]
+pub enum Injection {
+    /// Nothing.
+    Null,
+    /// One library effect.
+    Single(Effect),
+    /// One library effect, removed from the diagnoser's library.
+    LeaveOut(Effect),
+    /// Draught bump ∝ (f − f̄)(v − v̄): an interaction no library column has.
+    Interaction,
+    /// A cohesion patch over runs 4–6 in run order (a soil zone the harvester crossed).
+    CohesionPatch,
+}
+
+impl Injection {
+    /// Label.
+    pub fn label(&self) -> String {
+        match self {
+            Injection::Null => "null".into(),
+            Injection::Single(e) => e.name().into(),
+            Injection::LeaveOut(e) => format!("leave-out {}", e.name()),
+            Injection::Interaction => "out-of-library: f×v interaction".into(),
+            Injection::CohesionPatch => "out-of-library: cohesion patch by run order".into(),
+        }
+    }
+}
+
+/// Settings of the suite.
+#[derive(Clone, Debug, Serialize)]
+pub struct SuiteOptions {
+    /// Trials per case.
+    pub trials: usize,
+    /// Seed.
+    pub seed: u64,
+    /// True field noise, fraction of draught (1 SD).
+    pub noise_frac: f64,
+    /// Diagnosis options (the assumed noise is the diagnoser's, not the truth's).
+    pub diagnosis: Options,
+}
+
+/// One trial's outcome.
+#[derive(Clone, Debug, Serialize)]
+pub struct Trial {
+    /// Injection.
+    pub injection: Injection,
+    /// Injected magnitude (natural parameter; 0 for null / out-of-library).
+    pub injected: f64,
+    /// Verdict.
+    pub verdict: Verdict,
+    /// Effects named.
+    pub chosen: Vec<Effect>,
+    /// Equally-good alternatives named.
+    pub equally_good: Vec<Effect>,
+    /// Magnitude estimated for the injected effect (if named).
+    pub estimated: Option<f64>,
+    /// Whether the injected value lies in the single-effect 95 % profile interval.
+    pub covered: Option<bool>,
+    /// Fraction of the held-out gap removed (if a model was reported).
+    pub shrinkage: Option<f64>,
+    /// The noise-free injected gap exceeds the diagnoser's 99 % noise limit (GLS χ²): an
+    /// effect below it cannot be named by any method, so accuracy is scored on these.
+    pub detectable: bool,
+}
+
+/// Scores of one case.
+#[derive(Clone, Debug, Serialize)]
+pub struct CaseScore {
+    /// Case.
+    pub case: String,
+    /// Trials.
+    pub trials: usize,
+    /// Verdict counts: none, attributed, unexplained.
+    pub none: usize,
+    /// Attributed.
+    pub attributed: usize,
+    /// Unexplained.
+    pub unexplained: usize,
+    /// Trials whose injected gap is detectable.
+    pub detectable: usize,
+    /// Injected effect named first.
+    pub named_first: usize,
+    /// Injected effect among the named group (chosen + equally good).
+    pub in_group: usize,
+    /// Attributed to a wrong effect with no alternative named ("confident wrong").
+    pub confident_wrong: usize,
+    /// Median relative magnitude error when named first.
+    pub median_rel_error: Option<f64>,
+    /// Profile-interval coverage of the injected magnitude.
+    pub coverage: Option<f64>,
+    /// Median fraction of the held-out gap removed, when attributed.
+    pub median_shrinkage: Option<f64>,
+    /// Most frequent first-named effects.
+    pub named: Vec<(String, usize)>,
+}
+
+/// The suite's scores.
+#[derive(Clone, Debug, Serialize)]
+pub struct SuiteScores {
+    /// Options.
+    pub options: SuiteOptions,
+    /// Per case.
+    pub cases: Vec<CaseScore>,
+    /// Single in-library effects (steady-identifiable), detectable trials: injected effect
+    /// named first.
+    pub single_named_first: f64,
+    /// Share of single in-library trials whose injected gap is detectable.
+    pub single_detectable: f64,
+    /// … or within the named equally-good group.
+    pub single_in_group: f64,
+    /// Null cases attributed to an effect.
+    pub null_false_attribution: f64,
+    /// Out-of-library cases reported "unexplained".
+    pub out_of_library_unexplained: f64,
+    /// Out-of-library cases confidently attributed to one effect.
+    pub out_of_library_confident: f64,
+    /// Leave-one-effect-out: confident wrong attributions.
+    pub leave_out_confident_wrong: f64,
+    /// Median held-out shrinkage over attributed single in-library trials.
+    pub median_shrinkage: f64,
+    /// Median relative magnitude error over single in-library trials named first.
+    pub median_rel_error: f64,
+    /// Baseline difference truth − twin (the configurations' own gap), % of draught, RMS.
+    pub configuration_gap_pct: f64,
+    /// Truth columns borrowed from the twin (truth set incomplete).
+    pub borrowed_columns: usize,
+    /// Wall time, s.
+    pub wall_s: f64,
+}
+
+fn median(v: &mut [f64]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
+/// Generates one trial's "field" data from the truth emulator.
+pub fn synthesise(
+    truth: &Emulator,
+    twin: &Emulator,
+    inj: Injection,
+    rng: &mut Rng,
+    noise: f64,
+) -> (Vec<FieldPoint>, f64) {
+    let mut m = Magnitudes::default();
+    let mut injected = 0.0;
+    let e = match inj {
+        Injection::Single(e) | Injection::LeaveOut(e) => Some(e),
+        _ => None,
+    };
+    if let Some(e) = e {
+        let (lo, hi, signed) = e.injection_range();
+        injected = rng.range(lo, hi) * if signed { rng.sign() } else { 1.0 };
+        e.set(&mut m, injected);
+    }
+    let pts: Vec<usize> = twin
+        .points
+        .iter()
+        .filter_map(|p| truth.index(p.frequency_hz, p.speed_kmh))
+        .collect();
+    let n = pts.len() as f64;
+    let fm = pts
+        .iter()
+        .map(|&i| truth.points[i].frequency_hz)
+        .sum::<f64>()
+        / n;
+    let vm = pts.iter().map(|&i| truth.points[i].speed_kmh).sum::<f64>() / n;
+    let fs = (pts
+        .iter()
+        .map(|&i| (truth.points[i].frequency_hz - fm).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    let vs = (pts
+        .iter()
+        .map(|&i| (truth.points[i].speed_kmh - vm).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    let bump = rng.range(0.06, 0.12) * rng.sign();
+    let patch = rng.range(0.3, 0.6);
+    let out = pts
+        .iter()
+        .enumerate()
+        .map(|(k, &i)| {
+            let p = &truth.points[i];
+            let mut y = truth.plc_draught(i, &m);
+            match inj {
+                Injection::Interaction => {
+                    y += bump * p.base_n * (p.frequency_hz - fm) / fs.max(1e-9)
+                        * (p.speed_kmh - vm)
+                        / vs.max(1e-9);
+                }
+                Injection::CohesionPatch if (3..6).contains(&k) => {
+                    y += patch * p.d_strength;
+                }
+                _ => {}
+            }
+            y *= 1.0 + noise * rng.normal();
+            FieldPoint {
+                frequency_hz: p.frequency_hz,
+                speed_kmh: p.speed_kmh,
+                draught_n: quantise_n(y, 10.0),
+                drawbar_kw: None,
+                order: k,
+            }
+        })
+        .collect();
+    (out, injected)
+}
+
+/// Runs one trial.
+pub fn trial(
+    truth: &Emulator,
+    twin: &Emulator,
+    inj: Injection,
+    rng: &mut Rng,
+    opt: &SuiteOptions,
+) -> Result<Trial> {
+    let (field, injected) = synthesise(truth, twin, inj, rng, opt.noise_frac);
+    // Noise-free gap of the injected effect alone, for detectability.
+    let mut m0 = Magnitudes::default();
+    if let Injection::Single(e) | Injection::LeaveOut(e) = inj {
+        e.set(&mut m0, injected);
+    }
+    let mut dopt = opt.diagnosis.clone();
+    if let Injection::LeaveOut(e) = inj {
+        dopt.library.retain(|x| *x != e);
+    }
+    let d = diagnose(&field, twin, &dopt)?;
+    let target = match inj {
+        Injection::Single(e) => Some(e),
+        _ => None,
+    };
+    let delta: Vec<f64> = d
+        .points
+        .iter()
+        .map(|o| {
+            let j = truth
+                .index(o.frequency_hz, o.speed_kmh)
+                .expect("same points");
+            truth.plc_draught(j, &m0) - truth.points[j].base_n
+        })
+        .collect();
+    let all: Vec<usize> = (0..d.points.len()).collect();
+    let chi2_inj: f64 = super::diagnose::whiten(&d.points, &all, &[delta])[0]
+        .iter()
+        .map(|z| z * z)
+        .sum();
+    let detectable = chi2_inj > super::linalg::chi2_quantile(d.points.len() as f64, 0.99);
+    let estimated = target
+        .filter(|e| d.chosen.contains(e))
+        .map(|e| e.get(&d.magnitudes));
+    let covered = target.and_then(|e| {
+        d.identifiability
+            .profiles
+            .iter()
+            .find(|p| p.effect == e)
+            .map(|p| injected >= p.interval.0 - 1e-12 && injected <= p.interval.1 + 1e-12)
+    });
+    Ok(Trial {
+        injection: inj,
+        injected,
+        verdict: d.verdict,
+        chosen: d.chosen.clone(),
+        equally_good: d.equally_good.clone(),
+        estimated,
+        covered,
+        detectable,
+        shrinkage: (d.verdict == Verdict::Attributed)
+            .then(|| d.shrinkage.as_ref().map(|s| s.fraction_removed.0))
+            .flatten(),
+    })
+}
+
+/// Runs the suite.
+pub fn run_suite(truth: &Emulator, twin: &Emulator, opt: &SuiteOptions) -> Result<SuiteScores> {
+    let t0 = std::time::Instant::now();
+    let mut rng = Rng::new(opt.seed);
+    let lib: Vec<Effect> = opt.diagnosis.library.clone();
+    let mut cases = vec![Injection::Null];
+    cases.extend(lib.iter().map(|&e| Injection::Single(e)));
+    cases.push(Injection::Interaction);
+    cases.push(Injection::CohesionPatch);
+    cases.extend(
+        lib.iter()
+            .filter(|e| e.steady_identifiable())
+            .map(|&e| Injection::LeaveOut(e)),
+    );
+    let mut scores = Vec::new();
+    let mut all: Vec<Trial> = Vec::new();
+    for inj in cases {
+        let mut ts = Vec::new();
+        for _ in 0..opt.trials {
+            ts.push(trial(truth, twin, inj, &mut rng, opt)?);
+        }
+        scores.push(score_case(&inj, &ts));
+        all.extend(ts);
+    }
+    let frac = |f: &dyn Fn(&Trial) -> bool, sel: &dyn Fn(&Trial) -> bool| -> f64 {
+        let s: Vec<&Trial> = all.iter().filter(|t| sel(t)).collect();
+        s.iter().filter(|t| f(t)).count() as f64 / s.len().max(1) as f64
+    };
+    let single = |t: &Trial| {
+        matches!(t.injection, Injection::Single(e) if e.steady_identifiable()) && t.detectable
+    };
+    let ool = |t: &Trial| {
+        matches!(
+            t.injection,
+            Injection::Interaction | Injection::CohesionPatch
+        )
+    };
+    let confident = |t: &Trial| t.verdict == Verdict::Attributed && t.equally_good.is_empty();
+    let mut sh: Vec<f64> = all
+        .iter()
+        .filter(|t| single(t))
+        .filter_map(|t| t.shrinkage)
+        .collect();
+    let mut re: Vec<f64> = all
+        .iter()
+        .filter(|t| single(t))
+        .filter_map(|t| t.estimated.map(|e| ((e - t.injected) / t.injected).abs()))
+        .collect();
+    let cfg_gap = {
+        let v: Vec<f64> = twin
+            .points
+            .iter()
+            .filter_map(|p| {
+                truth
+                    .index(p.frequency_hz, p.speed_kmh)
+                    .map(|j| (truth.points[j].base_n - p.base_n) / p.base_n)
+            })
+            .collect();
+        100.0 * (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
+    };
+    Ok(SuiteScores {
+        options: opt.clone(),
+        single_detectable: frac(
+            &|t| t.detectable,
+            &|t| matches!(t.injection, Injection::Single(e) if e.steady_identifiable()),
+        ),
+        single_named_first: frac(&|t| t.chosen.first() == target(t).as_ref(), &single),
+        single_in_group: frac(&|t| in_group(t), &single),
+        null_false_attribution: frac(&|t| t.verdict == Verdict::Attributed, &|t| {
+            t.injection == Injection::Null
+        }),
+        out_of_library_unexplained: frac(&|t| t.verdict == Verdict::Unexplained, &ool),
+        out_of_library_confident: frac(&confident, &ool),
+        leave_out_confident_wrong: frac(&confident, &|t| {
+            matches!(t.injection, Injection::LeaveOut(_))
+        }),
+        median_shrinkage: median(&mut sh).unwrap_or(f64::NAN),
+        median_rel_error: median(&mut re).unwrap_or(f64::NAN),
+        configuration_gap_pct: cfg_gap,
+        borrowed_columns: truth.borrowed.len(),
+        cases: scores,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+fn target(t: &Trial) -> Option<Effect> {
+    match t.injection {
+        Injection::Single(e) => Some(e),
+        _ => None,
+    }
+}
+
+fn in_group(t: &Trial) -> bool {
+    target(t).is_some_and(|e| t.chosen.contains(&e) || t.equally_good.contains(&e))
+}
+
+fn score_case(inj: &Injection, ts: &[Trial]) -> CaseScore {
+    let count = |v: Verdict| ts.iter().filter(|t| t.verdict == v).count();
+    let tgt = match inj {
+        Injection::Single(e) => Some(*e),
+        _ => None,
+    };
+    let mut named: Vec<(String, usize)> = Vec::new();
+    for t in ts {
+        let k = match t.chosen.first() {
+            Some(e) if t.verdict == Verdict::Attributed => e.name().to_string(),
+            _ => format!("{:?}", t.verdict).to_lowercase(),
+        };
+        match named.iter_mut().find(|(n, _)| *n == k) {
+            Some(x) => x.1 += 1,
+            None => named.push((k, 1)),
+        }
+    }
+    named.sort_by(|a, b| b.1.cmp(&a.1));
+    let mut re: Vec<f64> = ts
+        .iter()
+        .filter(|t| tgt.is_some() && t.chosen.first() == tgt.as_ref())
+        .filter_map(|t| t.estimated.map(|e| ((e - t.injected) / t.injected).abs()))
+        .collect();
+    let cov: Vec<bool> = ts.iter().filter_map(|t| t.covered).collect();
+    let mut sh: Vec<f64> = ts.iter().filter_map(|t| t.shrinkage).collect();
+    CaseScore {
+        case: inj.label(),
+        trials: ts.len(),
+        none: count(Verdict::None),
+        attributed: count(Verdict::Attributed),
+        unexplained: count(Verdict::Unexplained),
+        detectable: ts.iter().filter(|t| t.detectable).count(),
+        named_first: ts
+            .iter()
+            .filter(|t| {
+                tgt.is_some()
+                    && t.chosen.first() == tgt.as_ref()
+                    && t.verdict == Verdict::Attributed
+            })
+            .count(),
+        in_group: ts
+            .iter()
+            .filter(|t| in_group(t) && t.verdict == Verdict::Attributed)
+            .count(),
+        confident_wrong: ts
+            .iter()
+            .filter(|t| {
+                t.verdict == Verdict::Attributed
+                    && t.equally_good.is_empty()
+                    && t.chosen.first() != tgt.as_ref()
+            })
+            .count(),
+        median_rel_error: median(&mut re),
+        coverage: (!cov.is_empty())
+            .then(|| cov.iter().filter(|c| **c).count() as f64 / cov.len() as f64),
+        median_shrinkage: median(&mut sh),
+        named: named.into_iter().take(3).collect(),
+    }
+}
+
+/// Text table of the scores.
+pub fn format_scores(s: &SuiteScores) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
+    let _ = writeln!(o, "proof suite: {} trials per case, seed {}, truth noise {:.1} %, assumed {:.1} %; configuration gap (truth − twin baselines) {:.1} % RMS",
+        s.options.trials, s.options.seed, 100.0 * s.options.noise_frac, 100.0 * s.options.diagnosis.field_noise_frac, s.configuration_gap_pct);
+    let _ = writeln!(
+        o,
+        "{:<44} {:>5} {:>5} {:>5} {:>5} {:>6} {:>6} {:>6} {:>7} {:>6} {:>6}  named",
+        "case",
+        "det",
+        "none",
+        "attr",
+        "unex",
+        "first",
+        "group",
+        "wrong!",
+        "relerr",
+        "cover",
+        "shrink"
+    );
+    let f = |x: Option<f64>| x.map(|v| format!("{:.2}", v)).unwrap_or_else(|| "–".into());
+    for c in &s.cases {
+        let _ = writeln!(
+            o,
+            "{:<44} {:>5} {:>5} {:>5} {:>5} {:>6} {:>6} {:>6} {:>7} {:>6} {:>6}  {}",
+            c.case,
+            c.detectable,
+            c.none,
+            c.attributed,
+            c.unexplained,
+            c.named_first,
+            c.in_group,
+            c.confident_wrong,
+            f(c.median_rel_error),
+            f(c.coverage),
+            f(c.median_shrinkage),
+            c.named
+                .iter()
+                .map(|(n, k)| format!("{n}:{k}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+    }
+    let _ = writeln!(o, "single in-library: {:.0} % detectable; of those named first {:.0} % (within named group {:.0} %); null false attribution {:.0} %; out-of-library unexplained {:.0} % (confidently attributed {:.0} %); leave-one-out confident wrong {:.0} %; median held-out shrinkage {:.0} %; median magnitude error {:.0} %  ({:.1} s)",
+        100.0 * s.single_detectable, 100.0 * s.single_named_first, 100.0 * s.single_in_group, 100.0 * s.null_false_attribution, 100.0 * s.out_of_library_unexplained, 100.0 * s.out_of_library_confident,
+        100.0 * s.leave_out_confident_wrong, 100.0 * s.median_shrinkage, 100.0 * s.median_rel_error, s.wall_s);
+    o
+}
+
+/// `twin gap validate`.
+pub fn run_cli(a: &crate::gap_cmd::ValidateArgs) -> anyhow::Result<()> {
+    let twin = Emulator::from_cache(&super::cache::RunCache::load(&a.sim)?)?;
+    let truth =
+        Emulator::from_cache_borrowing(&super::cache::RunCache::load(&a.truth)?, Some(&twin))?;
+    if !truth.borrowed.is_empty() {
+        tracing::warn!(
+            "truth set incomplete: {} sensitivity column(s) borrowed from the twin (run `twin gap sweep --set truth`)",
+            truth.borrowed.len()
+        );
+    }
+    let opt = SuiteOptions {
+        trials: a.trials,
+        seed: a.seed,
+        noise_frac: 0.015,
+        diagnosis: Options::default(),
+    };
+    let s = run_suite(&truth, &twin, &opt)?;
+    match a.format.as_str() {
+        "json" => println!("{}", serde_json::to_string_pretty(&s)?),
+        "text" => print!("{}", format_scores(&s)),
+        other => anyhow::bail!("unknown format '{other}': use text or json"),
+    }
+    Ok(())
+}

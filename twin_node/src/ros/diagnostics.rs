@@ -1,0 +1,284 @@
+//! `/diagnostics` (`diagnostic_msgs/msg/DiagnosticArray`), in `diagnostic_updater` style: one
+//! array per wall second (the runtime's diagnostics period), plus one at once when a setpoint
+//! is rejected, with three statuses:
+//!
+//! - `<node>: real-time runtime`: requested and achieved real-time factor, step time,
+//!   overruns, particles. WARN when the achieved factor is below 95 % of the requested one
+//!   (the DEM cannot keep up; stamps stay simulated time, so this is the only place it shows);
+//!   ERROR when the plant stopped on an error.
+//! - `<node>: setpoints`: accepted/rejected counts, malformed messages, the held setpoints and
+//!   the last rejections with their reasons. WARN when a setpoint was rejected or a malformed
+//!   message dropped since the previous array.
+//! - `<node>: plant`: soil, shovel, preset, actual frequency and speed, last PLC values.
+
+use super::params::NodeParams;
+use super::topics::stamp;
+use crate::runtime::RuntimeDiagnostics;
+use dem_core::plant::PlcSample;
+use msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use msgs::std_msgs::Header;
+use std::collections::VecDeque;
+
+/// How many recent rejections `/diagnostics` lists.
+const KEEP_REJECTIONS: usize = 5;
+/// The achieved factor must reach this fraction of the requested one to be OK.
+const RTF_TOLERANCE: f64 = 0.95;
+
+/// What the diagnostics report, accumulated from the runtime events.
+#[derive(Debug)]
+pub struct DiagState {
+    node: String,
+    params: NodeParams,
+    runtime: Option<RuntimeDiagnostics>,
+    plc: Option<PlcSample>,
+    rejections: VecDeque<(f64, String)>,
+    rejected_since_report: u64,
+    malformed: u64,
+    malformed_since_report: u64,
+    stopped: bool,
+}
+
+impl DiagState {
+    /// Empty state for the node `node` (fully qualified name).
+    pub fn new(node: &str, params: NodeParams) -> Self {
+        Self {
+            node: node.to_string(),
+            params,
+            runtime: None,
+            plc: None,
+            rejections: VecDeque::new(),
+            rejected_since_report: 0,
+            malformed: 0,
+            malformed_since_report: 0,
+            stopped: false,
+        }
+    }
+
+    /// Latest runtime figures; `stopped` for the final ones.
+    pub fn runtime(&mut self, d: RuntimeDiagnostics, stopped: bool) {
+        self.runtime = Some(d);
+        self.stopped |= stopped;
+    }
+
+    /// Latest PLC sample.
+    pub fn plc(&mut self, s: PlcSample) {
+        self.plc = Some(s);
+    }
+
+    /// A setpoint the plant refused, with its reason.
+    pub fn rejected(&mut self, time_s: f64, reason: String) {
+        if self.rejections.len() == KEEP_REJECTIONS {
+            self.rejections.pop_front();
+        }
+        self.rejections.push_back((time_s, reason));
+        self.rejected_since_report += 1;
+    }
+
+    /// A message on a command topic that could not be decoded.
+    pub fn malformed(&mut self, topic: &str, reason: &str) {
+        self.malformed += 1;
+        self.malformed_since_report += 1;
+        let t = self.sim_time();
+        self.rejections
+            .push_back((t, format!("malformed message on {topic}: {reason}")));
+        if self.rejections.len() > KEEP_REJECTIONS {
+            self.rejections.pop_front();
+        }
+    }
+
+    /// Malformed messages so far.
+    pub fn malformed_count(&self) -> u64 {
+        self.malformed
+    }
+
+    fn sim_time(&self) -> f64 {
+        let r = self.runtime.as_ref().map_or(0.0, |d| d.sim_time_s);
+        let p = self.plc.as_ref().map_or(0.0, |s| s.time_s);
+        r.max(p)
+    }
+
+    /// The array to publish now (clears the "since the previous array" flags).
+    pub fn report(&mut self) -> DiagnosticArray {
+        let t = self.sim_time();
+        let d = self.runtime.clone().unwrap_or_default();
+        let hw = format!("harvester-twin {}", self.params.preset);
+        let status = vec![
+            self.runtime_status(&d, &hw),
+            self.setpoint_status(&d, &hw),
+            self.plant_status(&d, &hw),
+        ];
+        self.rejected_since_report = 0;
+        self.malformed_since_report = 0;
+        DiagnosticArray {
+            header: Header::new(stamp(t), ""),
+            status,
+        }
+    }
+
+    fn runtime_status(&self, d: &RuntimeDiagnostics, hw: &str) -> DiagnosticStatus {
+        let requested = d
+            .requested_scale
+            .map_or("max".to_string(), |f| format!("{f}"));
+        let (level, message) = if let Some(e) = &d.error {
+            (DiagnosticStatus::ERROR, format!("plant stopped: {e}"))
+        } else if self.stopped {
+            (DiagnosticStatus::STALE, "runtime stopped".to_string())
+        } else if self.runtime.is_none() {
+            (DiagnosticStatus::OK, "starting".to_string())
+        } else {
+            match d.requested_scale {
+                Some(f) if d.achieved_factor < RTF_TOLERANCE * f => (
+                    DiagnosticStatus::WARN,
+                    format!(
+                        "DEM slower than requested: real-time factor {:.3} of {f}",
+                        d.achieved_factor
+                    ),
+                ),
+                _ => (
+                    DiagnosticStatus::OK,
+                    format!(
+                        "real-time factor {:.3} (requested {requested})",
+                        d.achieved_factor
+                    ),
+                ),
+            }
+        };
+        DiagnosticStatus {
+            level,
+            name: format!("{}: real-time runtime", self.node),
+            message,
+            hardware_id: hw.to_string(),
+            values: vec![
+                KeyValue::new("requested_time_scale", &requested),
+                KeyValue::new(
+                    "achieved_real_time_factor",
+                    format!("{:.4}", d.achieved_factor),
+                ),
+                KeyValue::new("mean_real_time_factor", format!("{:.4}", d.mean_factor)),
+                KeyValue::new("step_time_s", format!("{:.3e}", d.step_time_s)),
+                KeyValue::new("dem_dt_s", format!("{:.3e}", d.dt_s)),
+                KeyValue::new("overruns", d.overruns),
+                KeyValue::new("sim_time_s", format!("{:.3}", d.sim_time_s)),
+                KeyValue::new("wall_time_s", format!("{:.3}", d.wall_time_s)),
+                KeyValue::new("particles", d.particles),
+                KeyValue::new("plc_period_s", self.params.plc_period_s),
+            ],
+        }
+    }
+
+    fn setpoint_status(&self, d: &RuntimeDiagnostics, hw: &str) -> DiagnosticStatus {
+        let (level, message) = if self.rejected_since_report > 0 || self.malformed_since_report > 0
+        {
+            let last = self.rejections.back().map_or("", |(_, r)| r.as_str());
+            (DiagnosticStatus::WARN, format!("setpoint rejected: {last}"))
+        } else {
+            (DiagnosticStatus::OK, "setpoints accepted".to_string())
+        };
+        let mut values = vec![
+            KeyValue::new("accepted", d.accepted),
+            KeyValue::new("rejected", d.rejected),
+            KeyValue::new("malformed", self.malformed),
+        ];
+        if let Some(s) = d.setpoints {
+            values.push(KeyValue::new("frequency_setpoint_hz", s.frequency_hz));
+            values.push(KeyValue::new("speed_setpoint_kmh", s.speed_kmh));
+        }
+        for (i, (t, r)) in self.rejections.iter().rev().enumerate() {
+            values.push(KeyValue::new(
+                format!("rejection_{i}"),
+                format!("t={t:.3} s: {r}"),
+            ));
+        }
+        DiagnosticStatus {
+            level,
+            name: format!("{}: setpoints", self.node),
+            message,
+            hardware_id: hw.to_string(),
+            values,
+        }
+    }
+
+    fn plant_status(&self, d: &RuntimeDiagnostics, hw: &str) -> DiagnosticStatus {
+        let p = &self.params;
+        let mut values = vec![
+            KeyValue::new("soil", &p.soil),
+            KeyValue::new("shovel", &p.shovel),
+            KeyValue::new("depth_m", p.depth_m),
+            KeyValue::new("preset", &p.preset),
+            KeyValue::new(
+                "actual_frequency_hz",
+                format!("{:.3}", d.actual_frequency_hz),
+            ),
+            KeyValue::new("actual_speed_kmh", format!("{:.3}", d.actual_speed_kmh)),
+        ];
+        if let Some(s) = &self.plc {
+            values.push(KeyValue::new("draught_n", s.draught_n));
+            values.push(KeyValue::new("working_depth_m", s.depth_m));
+            values.push(KeyValue::new(
+                "vibration_state",
+                format!("{:?}", s.vibration_state).to_lowercase(),
+            ));
+        }
+        DiagnosticStatus {
+            level: if d.error.is_some() {
+                DiagnosticStatus::ERROR
+            } else {
+                DiagnosticStatus::OK
+            },
+            name: format!("{}: plant", self.node),
+            message: format!("{} / {} / {} m / {}", p.soil, p.shovel, p.depth_m, p.preset),
+            hardware_id: hw.to_string(),
+            values,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::runtime::TimeScale;
+
+    fn state() -> DiagState {
+        DiagState::new(
+            "/harvester/twin",
+            NodeParams {
+                time_scale: TimeScale::Factor(1.0),
+                plc_period_s: 0.1,
+                soil: "clay".into(),
+                shovel: "fork".into(),
+                depth_m: 0.2,
+                preset: "twin".into(),
+            },
+        )
+    }
+
+    #[test]
+    fn slow_dem_and_rejections_warn() {
+        let mut s = state();
+        s.runtime(
+            RuntimeDiagnostics {
+                requested_scale: Some(1.0),
+                achieved_factor: 0.3,
+                ..Default::default()
+            },
+            false,
+        );
+        let a = s.report();
+        assert_eq!(a.status[0].level, DiagnosticStatus::WARN);
+        assert_eq!(a.status[1].level, DiagnosticStatus::OK);
+        s.rejected(1.0, "vibration setpoint 50 Hz is out of range".into());
+        let a = s.report();
+        assert_eq!(a.status[1].level, DiagnosticStatus::WARN);
+        assert!(a.status[1].message.contains("out of range"));
+        // The warning clears with the next array; the rejection stays listed.
+        let a = s.report();
+        assert_eq!(a.status[1].level, DiagnosticStatus::OK);
+        assert!(a.status[1]
+            .values
+            .iter()
+            .any(|kv| kv.value.contains("out of range")));
+        s.malformed("plc/cmd/speed", "truncated");
+        assert_eq!(s.report().status[1].level, DiagnosticStatus::WARN);
+        assert_eq!(s.malformed_count(), 1);
+    }
+}
