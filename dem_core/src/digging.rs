@@ -430,6 +430,9 @@ impl DiggingStrip {
         let mut b = SimulationBuilder::new(table, law, domain)
             .particles(particles)
             .time_step(TimeStep::RayleighFraction(spec.rayleigh_fraction))
+            // Fastest impacts: the tool's forward plus vibration speed (≤ 8 km/h + 2π·20 Hz·
+            // 15 mm ≈ 4 m/s), not a free fall across the (tall, mostly empty) box.
+            .impact_velocity(4.0)
             .wall(Wall::plane(
                 "floor",
                 Vec3::new(0.0, 0.0, tile.floor_z),

@@ -127,11 +127,11 @@ fn plan(flood_rounds: u64, cangen_frames: u64) -> Plan {
                 .unwrap();
                 bad_ck += 1;
             } else {
-                writeln!(flood, "(0.0) vcan0 {:08X}#00112233", 0x18FF_4000 + j).unwrap();
+                writeln!(flood, "(1700000000.000000) vcan0 {:08X}#00112233", 0x18FF_4000 + j).unwrap();
                 unknown += 1;
             }
         }
-        writeln!(flood, "(0.0) vcan0 {}", vib(f, counter)).unwrap();
+        writeln!(flood, "(1700000000.000000) vcan0 {}", vib(f, counter)).unwrap();
     }
     let id = can::VIBRATION_COMMAND.id;
     let good = vib(12.5, 0);
@@ -176,7 +176,7 @@ sleep 0.3
 T0=$(up)
 cangen vcan0 -e -I 1ABCDE00 -L 8 -D i -g 0 -n {cangen} &
 GEN=$!
-canplayer -t -g 0 -I /flood.log
+canplayer -I /flood.log; echo "VMTEST canplayer exit $?"
 wait $GEN
 T1=$(up)
 log "flood sent in $T0 .. $T1 s"

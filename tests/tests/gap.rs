@@ -12,21 +12,7 @@ fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn twin_bin() -> PathBuf {
-    if let Ok(p) = std::env::var("TWIN_BIN") {
-        return PathBuf::from(p);
-    }
-    let target = std::env::var("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| workspace().join("target"));
-    let p = target.join("release").join("twin");
-    assert!(
-        p.exists(),
-        "{} not found: build it with `cargo build --release -p twin_node` (or set TWIN_BIN)",
-        p.display()
-    );
-    p
-}
+use integration_tests::twin_bin;
 
 fn twin(args: &[&str]) -> (bool, String, String) {
     let o = Command::new(twin_bin())

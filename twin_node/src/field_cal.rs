@@ -129,6 +129,7 @@ fn plant(preset: &str, a: f64, s: f64) -> PlantArgs {
         amplitude: Some(a),
         hysteretic_damping: None,
         cohesion_scale: Some(s),
+        strip_width: None,
         effects: None,
     }
 }

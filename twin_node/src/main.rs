@@ -13,6 +13,8 @@ mod gap_cmd;
 mod can;
 mod plant_setup;
 mod predict;
+mod record;
+mod replay;
 mod ros;
 mod run_cmd;
 mod runtime;
@@ -23,7 +25,7 @@ mod scene_run;
 #[command(name = "twin", version, about)]
 struct Cli {
     /// Log filter (tracing `EnvFilter` syntax), e.g. `info` or `dem_core=debug`.
-    #[arg(long, global = true, default_value = "info", env = "TWIN_LOG")]
+    #[arg(long, global = true, default_value = "info,rustdds=warn,ros2_client=warn", env = "TWIN_LOG")]
     log: String,
     #[command(subcommand)]
     command: Command,
@@ -53,6 +55,11 @@ enum Command {
     Field(bag_cmd::FieldArgs),
     /// Compare the twin with the field: per-point errors, response-surface statistics, plots.
     Compare(bag_cmd::CompareArgs),
+    /// Replay a bag: `--drive` runs the twin through its recorded setpoints and records the response.
+    Replay(replay::ReplayArgs),
+    /// Replay speed benchmark: read and decode a bag (bag seconds per wall second).
+    #[command(hide = true)]
+    ReplaySpeed(replay::ReplaySpeedArgs),
 }
 
 fn main() -> Result<()> {
@@ -73,5 +80,7 @@ fn main() -> Result<()> {
         Command::Bag(a) => bag_cmd::run_bag(a),
         Command::Field(a) => bag_cmd::run_field(a),
         Command::Compare(a) => bag_cmd::run_compare(a),
+        Command::Replay(a) => replay::run(a),
+        Command::ReplaySpeed(a) => replay::speed(a),
     }
 }

@@ -32,6 +32,10 @@ pub struct PlantArgs {
     /// Damping factor of the clay's hysteretic contacts (the study's EDEM value is 0.5).
     #[arg(long)]
     pub hysteretic_damping: Option<f64>,
+    /// Width of the periodic DEM strip, m (default: two tine pitches, 0.2 m); forces scale to
+    /// the 1.6 m working width.
+    #[arg(long)]
+    pub strip_width: Option<f64>,
     /// Cohesion multiplier on top of the preset's calibrated value.
     #[arg(long)]
     pub cohesion_scale: Option<f64>,
@@ -71,6 +75,9 @@ impl PlantArgs {
         let preset = Preset::from_name(&self.preset)?;
         let mut digging = preset.digging_spec(&self.soil, self.shovel_spec()?);
         digging.seed = self.seed;
+        if self.strip_width.is_some() {
+            digging.strip_width = self.strip_width;
+        }
         if let Some(c) = self.cohesion_scale {
             digging.cohesion_scale *= c;
         }

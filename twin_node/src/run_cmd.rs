@@ -81,6 +81,25 @@ pub fn run(a: RunArgs) -> Result<()> {
         signal_hook::flag::register(sig, stop.clone())?;
     }
     let events = handle.subscribe();
+    // --- recorder (src/record.rs): attached with --record DIR, subscribed before the adapters
+    // start so that the bag begins with the plant. ---
+    let recorder = match &a.record {
+        None => None,
+        Some(dir) => Some(crate::record::Recorder::start(
+            dir,
+            &a.namespace,
+            crate::ros::params::NodeParams {
+                time_scale: a.time_scale,
+                plc_period_s: a.plc_period,
+                soil: a.plant.soil.clone(),
+                shovel: a.plant.shovel.clone(),
+                depth_m: a.plant.depth,
+                preset: a.plant.preset.clone(),
+            },
+            handle.subscribe(),
+        )?),
+    };
+    // --- end recorder ---
     // --- ROS 2 node adapter (src/ros): attached unless --no-ros. ---
     let ros = if a.no_ros {
         None
@@ -118,9 +137,6 @@ pub fn run(a: RunArgs) -> Result<()> {
         }
     };
     // --- end CAN bridge ---
-    if a.record.is_some() {
-        tracing::warn!("the recording adapter is not attached in this build");
-    }
     let mut last_plc = None;
     loop {
         match events.recv_timeout(Duration::from_millis(200)) {
@@ -158,6 +174,16 @@ pub fn run(a: RunArgs) -> Result<()> {
         }
     }
     let d = handle.stop();
+    if let Some(r) = recorder {
+        // The runtime has stopped: the recorder writes its Stopped event and finishes the bag.
+        let r = r.finish()?;
+        println!(
+            "recorded {} messages ({:.2} s simulated) to {}",
+            r.messages,
+            r.duration_s,
+            r.dir.display()
+        );
+    }
     if let Some(can) = can {
         // Ends on the runtime's Stopped event; one JSON line for scripts and tests.
         let c = can.join();

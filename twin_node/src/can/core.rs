@@ -135,10 +135,8 @@ impl BridgeCore {
                 self.sim_time_s = self.sim_time_s.max(*time_s);
                 self.last_source = source_code(request.source);
             }
-            TwinEvent::Rejected { request, .. } => {
-                if request.source == Source::Can {
-                    CanStats::inc(&self.stats.setpoints_rejected);
-                }
+            TwinEvent::Rejected { request, .. } if request.source == Source::Can => {
+                CanStats::inc(&self.stats.setpoints_rejected);
             }
             _ => {}
         }

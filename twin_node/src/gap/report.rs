@@ -125,6 +125,7 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
         amplitude: Some(c.amplitude_m),
         hysteretic_damping: c.hysteretic_damping,
         cohesion_scale: c.cohesion_scale,
+        strip_width: None,
         effects: None,
     };
     let opts = SteadyOptions {

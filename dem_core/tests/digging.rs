@@ -1,0 +1,128 @@
+//! The digging strip and the plant: the soil window stays bounded while the tool travels,
+//! exchanges keep the soil continuous, setpoints act through the drives, the PLC samples at
+//! its cycle, and the effects act where they belong.
+
+use dem_core::digging::{DiggingSpec, DiggingStrip, FreshSoil};
+use dem_core::plant::effects::{Effects, MeasurementEffects, RollingResistance};
+use dem_core::plant::{Plant, PlantConfig, PlcConfig, Preset, Setpoint, Setpoints};
+use dem_core::shovel::ShovelSpec;
+use dem_core::vibration::ShovelMotion;
+
+/// A small, fast strip: coarse grains, short window, shallow bed.
+fn small_spec() -> DiggingSpec {
+    let mut s = Preset::Twin.digging_spec("clay", ShovelSpec::fork());
+    s.shovel.depth = 0.12;
+    s.bed_depth = 0.2;
+    s.ahead = 0.15;
+    s.behind = 0.1;
+    s
+}
+
+fn config(spec: DiggingSpec, f: f64, v: f64, effects: Effects) -> PlantConfig {
+    PlantConfig {
+        digging: spec,
+        plc: PlcConfig::default(),
+        effects,
+        initial: Setpoints {
+            frequency_hz: f,
+            speed_kmh: v,
+        },
+    }
+}
+
+#[test]
+fn soil_window_travels_with_the_tool_and_stays_bounded() {
+    let spec = small_spec();
+    let tile = FreshSoil::generate(&spec).unwrap();
+    assert!(tile.bulk_density > 1300.0 && tile.bulk_density < 1700.0, "{}", tile.bulk_density);
+    let per_metre = tile.particles.len() as f64 / tile.length;
+    // 4 km/h for 1.2 s: 1.33 m of travel, several tile lengths.
+    let motion = ShovelMotion::steady(spec.mechanism, 4.0 / 3.6, 10.0);
+    let mut strip = DiggingStrip::new(&spec, tile, motion).unwrap();
+    let mut max_n = 0;
+    let mut draught = 0.0;
+    let mut n = 0;
+    while strip.time() < 1.2 {
+        strip.step().unwrap();
+        max_n = max_n.max(strip.simulation().particles.len());
+        if strip.time() > 0.6 {
+            draught += strip.load().draught_n;
+            n += 1;
+        }
+    }
+    let travelled = strip.edge_x();
+    assert!(
+        (travelled - strip.time() * 4.0 / 3.6).abs() < 1e-9,
+        "{travelled}"
+    );
+    let (exchanges, removed) = strip.exchanges();
+    assert!(exchanges >= 5, "{exchanges} exchanges");
+    assert!(removed > 0);
+    // The window holds ahead + tool + behind + one tile (+ the soil heaped on the tool);
+    // a window that grew with the travel would hold 1.33 m more soil.
+    let window = spec.ahead + 0.46 + spec.behind + spec.tile_length;
+    assert!(
+        (max_n as f64) < 2.0 * window * per_metre,
+        "max {max_n} particles for a {window:.2} m window at {per_metre:.0}/m"
+    );
+    // Every particle sits near the tool: nothing left behind, nothing flung far.
+    let edge = strip.edge_x();
+    for x in &strip.simulation().particles.pos {
+        assert!(x.x > edge - 1.0 && x.x < edge + 0.8 && x.z < 1.0, "{x:?}");
+    }
+    let mean = draught / n as f64;
+    assert!(mean > 500.0, "the tool must be digging: mean draught {mean:.0} N");
+    assert!(strip.translocation_rate() >= 0.0);
+}
+
+#[test]
+fn plant_applies_setpoints_through_the_drives_and_samples_at_the_plc_cycle() {
+    let spec = small_spec();
+    let tile = FreshSoil::generate(&spec).unwrap();
+    let mut plant = Plant::new(config(spec, 10.0, 2.0, Effects::default()), tile).unwrap();
+    let s = plant.advance_to(0.5).unwrap();
+    assert_eq!(s.len(), 5, "five 100 ms cycles in 0.5 s");
+    for (k, w) in s.windows(2).enumerate() {
+        assert!((w[1].time_s - w[0].time_s - 0.1).abs() < 1e-9, "cycle {k}");
+        assert_eq!(w[1].sequence, w[0].sequence + 1);
+    }
+    assert_eq!(s[4].frequency_hz, 10.0);
+    assert!(plant.apply(Setpoint::VibrationHz(25.0)).is_err());
+    assert!(plant.apply(Setpoint::SpeedKmh(f64::NAN)).is_err());
+    assert_eq!(plant.setpoints().frequency_hz, 10.0, "rejected values change nothing");
+    plant.apply(Setpoint::VibrationHz(14.5)).unwrap();
+    let s = plant.advance_to(0.7).unwrap();
+    let last = s.last().unwrap();
+    assert_eq!(last.frequency_setpoint_hz, 14.5);
+    // The motor lags (0.4 s): after 0.2 s it is on its way, not there.
+    assert!(last.frequency_hz > 10.5 && last.frequency_hz < 14.0, "{}", last.frequency_hz);
+    assert_eq!(
+        last.vibration_state,
+        dem_core::plant::VibrationState::Ramping
+    );
+}
+
+#[test]
+fn body_and_measurement_effects_act_after_the_dem() {
+    let spec = small_spec();
+    let tile = FreshSoil::generate(&spec).unwrap();
+    let effects = Effects {
+        rolling_resistance: Some(RollingResistance {
+            coefficient: 0.1,
+            wheel_load_n: 30_000.0,
+        }),
+        measurement: MeasurementEffects {
+            offset_n: 1000.0,
+            ..MeasurementEffects::default()
+        },
+        ..Effects::default()
+    };
+    let mut a = Plant::new(config(spec.clone(), 10.0, 2.0, Effects::default()), tile.clone()).unwrap();
+    let mut b = Plant::new(config(spec, 10.0, 2.0, effects), tile).unwrap();
+    let sa = a.advance_to(0.3).unwrap();
+    let sb = b.advance_to(0.3).unwrap();
+    // Same DEM (same tile and seed, deterministic engine), hitch + 3 kN, PLC + 1 kN more.
+    assert!((b.hitch_force() - a.hitch_force() - 3000.0).abs() < 1e-6);
+    let d = sb.last().unwrap().draught_n - sa.last().unwrap().draught_n;
+    assert!((d - 4000.0).abs() <= 10.0, "{d}");
+}
