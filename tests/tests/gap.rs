@@ -120,7 +120,7 @@ fn bad_field_input_fails_cleanly() {
         (
             "one_speed.csv",
             "frequency_hz,speed_kmh,draught_n\n5,1,16000\n9.75,1,13000\n12.5,1,12000\n",
-            "speed",
+            "calibration points",
         ),
         (
             "unknown_point.csv",
