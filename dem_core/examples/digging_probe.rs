@@ -17,8 +17,14 @@ fn main() {
         ShovelSpec::fork()
     };
     let mut spec = preset.digging_spec(&soil, shovel);
-    if let Ok(z) = std::env::var("DAMPING") { spec.hysteretic_damping = Some(z.parse().unwrap()); }
-    if let Ok(a) = std::env::var("AMPLITUDE") { let a: f64 = a.parse().unwrap(); spec.mechanism.strike_amplitude = a * 6.0 / 11.0; spec.mechanism.rotation_amplitude = a * 5.0 / 11.0 / 0.673; }
+    if let Ok(z) = std::env::var("DAMPING") {
+        spec.hysteretic_damping = Some(z.parse().unwrap());
+    }
+    if let Ok(a) = std::env::var("AMPLITUDE") {
+        let a: f64 = a.parse().unwrap();
+        spec.mechanism.strike_amplitude = a * 6.0 / 11.0;
+        spec.mechanism.rotation_amplitude = a * 5.0 / 11.0 / 0.673;
+    }
     let t0 = std::time::Instant::now();
     let tile = FreshSoil::generate(&spec).unwrap();
     println!(

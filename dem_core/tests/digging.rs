@@ -34,7 +34,11 @@ fn config(spec: DiggingSpec, f: f64, v: f64, effects: Effects) -> PlantConfig {
 fn soil_window_travels_with_the_tool_and_stays_bounded() {
     let spec = small_spec();
     let tile = FreshSoil::generate(&spec).unwrap();
-    assert!(tile.bulk_density > 1300.0 && tile.bulk_density < 1700.0, "{}", tile.bulk_density);
+    assert!(
+        tile.bulk_density > 1300.0 && tile.bulk_density < 1700.0,
+        "{}",
+        tile.bulk_density
+    );
     let per_metre = tile.particles.len() as f64 / tile.length;
     // 4 km/h for 1.2 s: 1.33 m of travel, several tile lengths.
     let motion = ShovelMotion::steady(spec.mechanism, 4.0 / 3.6, 10.0);
@@ -71,7 +75,10 @@ fn soil_window_travels_with_the_tool_and_stays_bounded() {
         assert!(x.x > edge - 1.0 && x.x < edge + 0.8 && x.z < 1.0, "{x:?}");
     }
     let mean = draught / n as f64;
-    assert!(mean > 500.0, "the tool must be digging: mean draught {mean:.0} N");
+    assert!(
+        mean > 500.0,
+        "the tool must be digging: mean draught {mean:.0} N"
+    );
     assert!(strip.translocation_rate() >= 0.0);
 }
 
@@ -89,13 +96,21 @@ fn plant_applies_setpoints_through_the_drives_and_samples_at_the_plc_cycle() {
     assert_eq!(s[4].frequency_hz, 10.0);
     assert!(plant.apply(Setpoint::VibrationHz(25.0)).is_err());
     assert!(plant.apply(Setpoint::SpeedKmh(f64::NAN)).is_err());
-    assert_eq!(plant.setpoints().frequency_hz, 10.0, "rejected values change nothing");
+    assert_eq!(
+        plant.setpoints().frequency_hz,
+        10.0,
+        "rejected values change nothing"
+    );
     plant.apply(Setpoint::VibrationHz(14.5)).unwrap();
     let s = plant.advance_to(0.7).unwrap();
     let last = s.last().unwrap();
     assert_eq!(last.frequency_setpoint_hz, 14.5);
     // The motor lags (0.4 s): after 0.2 s it is on its way, not there.
-    assert!(last.frequency_hz > 10.5 && last.frequency_hz < 14.0, "{}", last.frequency_hz);
+    assert!(
+        last.frequency_hz > 10.5 && last.frequency_hz < 14.0,
+        "{}",
+        last.frequency_hz
+    );
     assert_eq!(
         last.vibration_state,
         dem_core::plant::VibrationState::Ramping
@@ -117,7 +132,11 @@ fn body_and_measurement_effects_act_after_the_dem() {
         },
         ..Effects::default()
     };
-    let mut a = Plant::new(config(spec.clone(), 10.0, 2.0, Effects::default()), tile.clone()).unwrap();
+    let mut a = Plant::new(
+        config(spec.clone(), 10.0, 2.0, Effects::default()),
+        tile.clone(),
+    )
+    .unwrap();
     let mut b = Plant::new(config(spec, 10.0, 2.0, effects), tile).unwrap();
     let sa = a.advance_to(0.3).unwrap();
     let sb = b.advance_to(0.3).unwrap();

@@ -7,10 +7,10 @@ mod bag_cmd;
 mod bench;
 mod bin_cmd;
 mod calibrate;
+mod can;
 mod field_cal;
 mod gap;
 mod gap_cmd;
-mod can;
 mod plant_setup;
 mod predict;
 mod record;
@@ -25,7 +25,12 @@ mod scene_run;
 #[command(name = "twin", version, about)]
 struct Cli {
     /// Log filter (tracing `EnvFilter` syntax), e.g. `info` or `dem_core=debug`.
-    #[arg(long, global = true, default_value = "info,rustdds=warn,ros2_client=warn", env = "TWIN_LOG")]
+    #[arg(
+        long,
+        global = true,
+        default_value = "info,rustdds=warn,ros2_client=warn",
+        env = "TWIN_LOG"
+    )]
     log: String,
     #[command(subcommand)]
     command: Command,

@@ -141,6 +141,18 @@ pub fn run(a: RunArgs) -> Result<()> {
     loop {
         match events.recv_timeout(Duration::from_millis(200)) {
             Ok(TwinEvent::Plc(s)) => last_plc = Some(s),
+            Ok(TwinEvent::Accepted {
+                time_s,
+                request,
+                now,
+            }) => {
+                if !a.quiet {
+                    println!(
+                        "t {time_s:7.2} s  setpoint from {:?} accepted: now {} Hz, {} km/h",
+                        request.source, now.frequency_hz, now.speed_kmh
+                    );
+                }
+            }
             Ok(TwinEvent::Diagnostics(d)) => {
                 if !a.quiet {
                     if let Some(s) = last_plc {
@@ -198,7 +210,10 @@ pub fn run(a: RunArgs) -> Result<()> {
             c.latency_mean_us(),
             c.latency_max_us
         );
-        println!("can bridge: {}", serde_json::to_string(&c).unwrap_or_default());
+        println!(
+            "can bridge: {}",
+            serde_json::to_string(&c).unwrap_or_default()
+        );
     }
     // The node publishes the final diagnostics on the runtime's Stopped event, then ends.
     if let Some(ros) = ros {

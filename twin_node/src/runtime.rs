@@ -70,8 +70,6 @@ pub enum Source {
     Can,
     /// Bag replay (`twin replay --drive`).
     Replay,
-    /// The command line or a test.
-    Local,
     /// A safety fallback (e.g. a stale CAN command).
     Fallback,
 }
@@ -245,11 +243,6 @@ impl RuntimeHandle {
     /// Stops the runtime and waits for it; returns the final diagnostics.
     pub fn stop(mut self) -> RuntimeDiagnostics {
         self.stop.store(true, Ordering::SeqCst);
-        self.join_inner()
-    }
-
-    /// Waits for the runtime to end by itself (`until_s`).
-    pub fn join(mut self) -> RuntimeDiagnostics {
         self.join_inner()
     }
 

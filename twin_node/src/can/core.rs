@@ -89,7 +89,6 @@ pub struct BridgeCore {
 /// SetpointSource value of a source.
 fn source_code(s: Source) -> u8 {
     match s {
-        Source::Local => 0,
         Source::Ros => 1,
         Source::Can => 2,
         Source::Replay => 3,

@@ -60,22 +60,9 @@ impl Effect {
     }
 
     /// Parses a short name.
+    #[cfg(test)]
     pub fn from_name(s: &str) -> Option<Effect> {
         Effect::ALL.iter().copied().find(|e| e.name() == s)
-    }
-
-    /// The physical parameter and its unit.
-    pub fn parameter(self) -> (&'static str, &'static str) {
-        match self {
-            Effect::FrictionReduction => ("max_reduction r", "–"),
-            Effect::SoilInertia => ("coefficient c", "–"),
-            Effect::RollingResistance => ("ratio ρ on 30 kN", "–"),
-            Effect::SoilStrength => ("cohesion scale − 1", "–"),
-            Effect::DepthOffset => ("depth error", "m"),
-            Effect::MeasurementLag => ("extra lag", "s"),
-            Effect::SensorGain => ("gain − 1", "–"),
-            Effect::SensorOffset => ("offset", "N"),
-        }
     }
 
     /// Where the effect acts.

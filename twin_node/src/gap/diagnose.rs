@@ -406,7 +406,7 @@ pub fn breakdown(obs: &[Obs], field: &[FieldPoint]) -> Breakdown {
     };
     let h = t975(obs.len().saturating_sub(1)) * sd / n.sqrt();
     let all: Vec<usize> = (0..obs.len()).collect();
-    let chi2_null: f64 = whiten(obs, &all, &[r.clone()])[0]
+    let chi2_null: f64 = whiten(obs, &all, std::slice::from_ref(&r))[0]
         .iter()
         .map(|z| z * z)
         .sum();

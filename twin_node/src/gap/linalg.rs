@@ -124,6 +124,7 @@ pub fn chi2_quantile(df: f64, p: f64) -> f64 {
 }
 
 /// Standard normal quantile (Acklam's rational approximation, |error| < 1.2e-9).
+#[allow(clippy::excessive_precision)] // Acklam's published coefficients, kept verbatim.
 pub fn normal_quantile(p: f64) -> f64 {
     let p = p.clamp(1e-12, 1.0 - 1e-12);
     let a = [
@@ -225,6 +226,11 @@ impl Rng {
     }
 }
 
+/// Rounds to a multiple of `step` (the PLC's quantisation).
+pub fn quantise_n(x: f64, step: f64) -> f64 {
+    (x / step).round() * step
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -262,9 +268,4 @@ mod tests {
         let m: f64 = (0..20_000).map(|_| r.normal()).sum::<f64>() / 20_000.0;
         assert!(m.abs() < 0.03);
     }
-}
-
-/// Rounds to a multiple of `step` (the PLC's quantisation).
-pub fn quantise_n(x: f64, step: f64) -> f64 {
-    (x / step).round() * step
 }

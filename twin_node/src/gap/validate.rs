@@ -413,7 +413,7 @@ fn score_case(inj: &Injection, ts: &[Trial]) -> CaseScore {
             None => named.push((k, 1)),
         }
     }
-    named.sort_by(|a, b| b.1.cmp(&a.1));
+    named.sort_by_key(|e| std::cmp::Reverse(e.1));
     let mut re: Vec<f64> = ts
         .iter()
         .filter(|t| tgt.is_some() && t.chosen.first() == tgt.as_ref())
