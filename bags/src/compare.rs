@@ -75,7 +75,7 @@ pub struct LoadOptions {
     /// CSV column to read the draught from instead of `draught_n` (e.g. `reference_dem_n`,
     /// the published DEM prediction); the drawbar power is then draught × speed.
     pub draught_column: Option<String>,
-    /// Only messages on this topic (bags); `None` = every message of the type.
+    /// Only messages on this topic (bags); `None` = every message of the type outside `/recorded/`.
     pub topic: Option<String>,
     /// Leading fraction of each constant-setpoint segment of a time series discarded as
     /// transient before averaging.
@@ -161,7 +161,12 @@ pub fn load_dataset(path: impl AsRef<Path>, opts: &LoadOptions) -> Result<Datase
         }
     } else {
         let bag = Bag::open(path)?;
-        let keep = |topic: &str| opts.topic.as_deref().is_none_or(|t| t == topic);
+        // Without an explicit topic, copies of another recording (`twin replay --drive` puts
+        // the recorded run under `/recorded/...`) are not this data set.
+        let keep = |topic: &str| match opts.topic.as_deref() {
+            Some(t) => t == topic,
+            None => !topic.starts_with("/recorded/"),
+        };
         let obs: Vec<FieldObservation> = bag
             .read_type::<FieldObservation>()?
             .into_iter()
