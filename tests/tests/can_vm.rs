@@ -120,14 +120,19 @@ fn plan(flood_rounds: u64, cangen_frames: u64) -> Plan {
                 d[7] ^= 0x5A;
                 writeln!(
                     flood,
-                    "(0.0) vcan0 {:08X}#{}",
+                    "(1700000000.000000) vcan0 {:08X}#{}",
                     can::VIBRATION_COMMAND.id,
                     hex(&d)
                 )
                 .unwrap();
                 bad_ck += 1;
             } else {
-                writeln!(flood, "(1700000000.000000) vcan0 {:08X}#00112233", 0x18FF_4000 + j).unwrap();
+                writeln!(
+                    flood,
+                    "(1700000000.000000) vcan0 {:08X}#00112233",
+                    0x18FF_4000 + j
+                )
+                .unwrap();
                 unknown += 1;
             }
         }
@@ -141,6 +146,11 @@ fn plan(flood_rounds: u64, cangen_frames: u64) -> Plan {
     let n = bad.len();
     bad[n - 3] = if bad[n - 3] == b'0' { b'1' } else { b'0' };
     let bad = String::from_utf8(bad).unwrap();
+    let na = format!(
+        "{:08X}#{}",
+        id,
+        hex(&can::VIBRATION_COMMAND.pack(&[0xFFFF, 2, 0]))
+    );
     let script = format!(
         r#"set -u
 log() {{ echo "VMTEST $*"; }}
@@ -184,6 +194,9 @@ log "flood sent in $T0 .. $T1 s"
 ip link set down vcan0
 wait_for "lost" twin.err 30 && log "bus loss reported"
 ip link set up vcan0
+# candump ends when its interface goes down: a new one appends.
+candump -L vcan0 >> dump.log &
+DUMP=$!
 i=0; while [ $(grep -c "connected" twin.err) -lt 2 ] && [ $i -lt 300 ]; do sleep 0.1; i=$((i+1)); done
 log "reconnected: $(grep -c connected twin.err) connections"
 # Silence -> stale fallback of both streams; then the PLC logic for 4 cycles (any counter
@@ -203,11 +216,7 @@ echo "=== end"
 "#,
         spd = spd(2.5, 0),
         stale = vib(11.0, 9),
-        na = format!(
-            "{:08X}#{}",
-            id,
-            hex(&can::VIBRATION_COMMAND.pack(&[0xFFFF, 2, 0]))
-        ),
+        na = na,
         toohigh = vib(1.0, 2),
         cangen = cangen_frames,
     );
