@@ -102,11 +102,14 @@ impl DiagState {
         let t = self.sim_time();
         let d = self.runtime.clone().unwrap_or_default();
         let hw = format!("harvester-twin {}", self.params.preset);
-        let status = vec![
+        let mut status = vec![
             self.runtime_status(&d, &hw),
             self.setpoint_status(&d, &hw),
             self.plant_status(&d, &hw),
         ];
+        if let Some(c) = &d.can {
+            status.push(self.can_status(c, &hw));
+        }
         self.rejected_since_report = 0;
         self.malformed_since_report = 0;
         DiagnosticArray {
@@ -195,6 +198,36 @@ impl DiagState {
             message,
             hardware_id: hw.to_string(),
             values,
+        }
+    }
+
+    /// The CAN bridge's counters (bad traffic by kind, fallbacks, connection); WARN while the
+    /// bus is down or a stale command has put a setpoint into its fallback.
+    fn can_status(&self, c: &crate::can::CanDiagnostics, hw: &str) -> DiagnosticStatus {
+        let fallback = c.vibration_fallback || c.speed_fallback;
+        let (level, message) = if !c.connected {
+            (
+                DiagnosticStatus::WARN,
+                format!("{}: bus down, reconnecting", c.interface),
+            )
+        } else if fallback {
+            (
+                DiagnosticStatus::WARN,
+                format!("{}: command stale, fallback active", c.interface),
+            )
+        } else {
+            (DiagnosticStatus::OK, format!("{}: connected", c.interface))
+        };
+        DiagnosticStatus {
+            level,
+            name: format!("{}: can bridge", self.node),
+            message,
+            hardware_id: hw.to_string(),
+            values: c
+                .key_values()
+                .into_iter()
+                .map(|(k, v)| KeyValue::new(k, v))
+                .collect(),
         }
     }
 
