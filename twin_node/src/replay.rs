@@ -415,7 +415,7 @@ pub fn drive(a: &ReplayArgs) -> Result<DriveSummary> {
         if let Some(s) = sample {
             sink.event(&TwinEvent::Wrench {
                 time_s: s.time_s,
-                load: plant.tool_load(),
+                load: plant.cycle_load(),
             })?;
             sink.event(&TwinEvent::Plc(s))?;
         }

@@ -88,7 +88,7 @@ pub struct SetpointRequest {
 pub enum TwinEvent {
     /// A PLC cycle completed.
     Plc(PlcSample),
-    /// Tool load at the end of a PLC cycle (instantaneous, full width, SI).
+    /// Tool load averaged over the PLC cycle that just ended (full width, SI).
     Wrench {
         /// Simulated time, s.
         time_s: f64,
@@ -403,7 +403,7 @@ fn run_loop(
                 &subs,
                 TwinEvent::Wrench {
                     time_s: s.time_s,
-                    load: plant.tool_load(),
+                    load: plant.cycle_load(),
                 },
             );
             publish(&subs, TwinEvent::Plc(s));

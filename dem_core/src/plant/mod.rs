@@ -177,6 +177,10 @@ pub struct Plant {
     tip_radius: f64,
     hitch_n: f64,
     last_friction_factor: f64,
+    /// Sum and count of the tool load over the running PLC cycle, and the last cycle's mean.
+    load_sum: ToolLoad,
+    load_n: usize,
+    cycle_load: ToolLoad,
 }
 
 impl Plant {
@@ -203,6 +207,9 @@ impl Plant {
             tip_radius,
             hitch_n: 0.0,
             last_friction_factor: 1.0,
+            load_sum: ToolLoad::default(),
+            load_n: 0,
+            cycle_load: ToolLoad::default(),
             config,
         };
         plant.update_friction()?;
@@ -268,6 +275,12 @@ impl Plant {
         self.strip.load()
     }
 
+    /// Mean tool load over the last completed PLC cycle (full width): the tool force without
+    /// the vibration ripple that one instant of it carries (what `tool/wrench` reports).
+    pub fn cycle_load(&self) -> ToolLoad {
+        self.cycle_load
+    }
+
     /// Hitch force of the last step: tool draught plus the body's resistances, N.
     pub fn hitch_force(&self) -> f64 {
         self.hitch_n
@@ -314,9 +327,25 @@ impl Plant {
     pub fn step(&mut self) -> Result<Option<PlcSample>, PlantError> {
         let dt = self.strip.dt();
         self.strip.step()?;
-        self.hitch_n = self.strip.load().draught_n + self.body_force();
+        let load = self.strip.load();
+        self.hitch_n = load.draught_n + self.body_force();
         self.plc.feed(self.hitch_n, dt);
+        self.load_sum.draught_n += load.draught_n;
+        self.load_sum.vertical_n += load.vertical_n;
+        self.load_sum.lateral_n += load.lateral_n;
+        self.load_sum.torque_nm += load.torque_nm;
+        self.load_n += 1;
         if self.time() + 0.5 * dt >= self.plc.next_cycle() {
+            let n = self.load_n.max(1) as f64;
+            let s = self.load_sum;
+            self.cycle_load = ToolLoad {
+                draught_n: s.draught_n / n,
+                vertical_n: s.vertical_n / n,
+                lateral_n: s.lateral_n / n,
+                torque_nm: s.torque_nm / n,
+            };
+            self.load_sum = ToolLoad::default();
+            self.load_n = 0;
             let (v, f) = self.actual();
             let m = self.config.effects.measurement;
             let s = self.plc.sample(

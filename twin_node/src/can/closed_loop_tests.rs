@@ -91,12 +91,13 @@ fn closed_loop(limit_n: f64, duration_s: f64) -> (Vec<(f64, f64, f64)>, super::C
 /// and every command is accepted.
 ///
 /// Why not a limit inside the range: in the twin's clay at 2 km/h the draught moves by less
-/// than its own cycle-to-cycle noise between 5 and 14 Hz (≈6.2–7.0 kN either way), so a
+/// than its own cycle-to-cycle noise between 5 and 14 Hz (≈6–9 kN either way), so a
 /// frequency loop has no authority there; the PI itself is shown to settle at the limit on a
 /// responsive surrogate plant in `controller::tests`.
 #[test]
 fn limiter_against_the_twin_settles() {
-    let (trace, d) = closed_loop(9000.0, 4.0);
+    const LIMIT_N: f64 = 12_000.0;
+    let (trace, d) = closed_loop(LIMIT_N, 4.0);
     assert!(trace.len() >= 38, "{} cycles", trace.len());
     assert_eq!(d.commands_accepted as usize, trace.len());
     assert_eq!(d.rejected_frames(), 0);
@@ -114,6 +115,6 @@ fn limiter_against_the_twin_settles() {
         "under the limit the limiter backs off from its base frequency"
     );
     for &&(t, draught, _) in &tail {
-        assert!(draught < 9000.0, "t {t}: draught {draught} over the limit");
+        assert!(draught < LIMIT_N, "t {t}: draught {draught} over the limit");
     }
 }

@@ -314,4 +314,64 @@ mod tests {
         assert_eq!(s.report().status[1].level, DiagnosticStatus::WARN);
         assert_eq!(s.malformed_count(), 1);
     }
+
+    #[test]
+    fn can_bridge_status_appears_and_warns_when_down_or_stale() {
+        let mut s = state();
+        let can = crate::can::CanDiagnostics {
+            interface: "vcan0".into(),
+            connected: true,
+            ..Default::default()
+        };
+        s.runtime(
+            RuntimeDiagnostics {
+                can: Some(can.clone()),
+                ..Default::default()
+            },
+            false,
+        );
+        let a = s.report();
+        let st = a
+            .status
+            .iter()
+            .find(|x| x.name.ends_with("can bridge"))
+            .unwrap();
+        assert_eq!(st.level, DiagnosticStatus::OK);
+        assert!(st
+            .values
+            .iter()
+            .any(|kv| kv.key == "interface" && kv.value == "vcan0"));
+        for bad in [
+            crate::can::CanDiagnostics {
+                connected: false,
+                ..can.clone()
+            },
+            crate::can::CanDiagnostics {
+                speed_fallback: true,
+                ..can.clone()
+            },
+        ] {
+            s.runtime(
+                RuntimeDiagnostics {
+                    can: Some(bad),
+                    ..Default::default()
+                },
+                false,
+            );
+            let a = s.report();
+            let st = a
+                .status
+                .iter()
+                .find(|x| x.name.ends_with("can bridge"))
+                .unwrap();
+            assert_eq!(st.level, DiagnosticStatus::WARN, "{}", st.message);
+        }
+        // Without a bridge there is no CAN entry.
+        s.runtime(RuntimeDiagnostics::default(), false);
+        assert!(!s
+            .report()
+            .status
+            .iter()
+            .any(|x| x.name.ends_with("can bridge")));
+    }
 }
