@@ -637,11 +637,8 @@ impl DiggingStrip {
         let mut v = vec![0.0; nx * nz];
         let p = &self.sim.particles;
         for i in 0..p.len() {
-            let x = p.pos[i].x - edge;
-            let z = p.pos[i].z;
-            let (cx, cz) = (((x - x0) / cell).floor(), ((z - z0) / cell).floor());
-            if cx >= 0.0 && cz >= 0.0 && (cx as usize) < nx && (cz as usize) < nz {
-                v[cz as usize * nx + cx as usize] += p.mass[i];
+            if let Some(k) = section_cell(p.pos[i].x - edge, p.pos[i].z, x0, z0, cell, nx, nz) {
+                v[k] += p.mass[i];
             }
         }
         let vol = cell * cell * self.tile.width;
@@ -697,11 +694,7 @@ impl DiggingStrip {
         let mut m = vec![0.0; nx * nz];
         let p = &self.sim.particles;
         for i in 0..p.len() {
-            let x = p.pos[i].x - edge;
-            let z = p.pos[i].z;
-            let (cx, cz) = (((x - x0) / cell).floor(), ((z - z0) / cell).floor());
-            if cx >= 0.0 && cz >= 0.0 && (cx as usize) < nx && (cz as usize) < nz {
-                let k = cz as usize * nx + cx as usize;
+            if let Some(k) = section_cell(p.pos[i].x - edge, p.pos[i].z, x0, z0, cell, nx, nz) {
                 vx[k] += p.mass[i] * p.vel[i].x;
                 vz[k] += p.mass[i] * p.vel[i].z;
                 m[k] += p.mass[i];
@@ -728,6 +721,21 @@ impl DiggingStrip {
     pub fn fresh_bulk_density(&self) -> f64 {
         self.tile.bulk_density
     }
+}
+
+/// Index (x fastest) of the x–z section cell holding (x, z), if inside the grid.
+fn section_cell(
+    x: f64,
+    z: f64,
+    x0: f64,
+    z0: f64,
+    cell: f64,
+    nx: usize,
+    nz: usize,
+) -> Option<usize> {
+    let (cx, cz) = (((x - x0) / cell).floor(), ((z - z0) / cell).floor());
+    (cx >= 0.0 && cz >= 0.0 && (cx as usize) < nx && (cz as usize) < nz)
+        .then(|| cz as usize * nx + cx as usize)
 }
 
 /// Placement of the front end wall at x.

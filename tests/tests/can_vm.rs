@@ -12,30 +12,9 @@
 use msgs::can::{self, SpeedCommand, VibrationCommand};
 use serde_json::Value;
 use std::fmt::Write as _;
-use std::path::PathBuf;
 use std::process::Command;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn target_dir() -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("target"))
-}
-
-fn binary(env: &str, name: &str) -> PathBuf {
-    let p = std::env::var_os(env)
-        .map(PathBuf::from)
-        .unwrap_or_else(|| target_dir().join("release").join(name));
-    assert!(
-        p.is_file(),
-        "{} is missing: run `cargo build --release -p twin_node --bins` first (or set {env})",
-        p.display()
-    );
-    p
-}
+use integration_tests::{binary, target_dir, workspace as root};
 
 fn require_tools() {
     for t in [
