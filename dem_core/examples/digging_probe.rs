@@ -21,9 +21,7 @@ fn main() {
         spec.hysteretic_damping = Some(z.parse().unwrap());
     }
     if let Ok(a) = std::env::var("AMPLITUDE") {
-        let a: f64 = a.parse().unwrap();
-        spec.mechanism.strike_amplitude = a * 6.0 / 11.0;
-        spec.mechanism.rotation_amplitude = a * 5.0 / 11.0 / 0.673;
+        spec.set_edge_amplitude(a.parse().unwrap()).unwrap();
     }
     let t0 = std::time::Instant::now();
     let tile = FreshSoil::generate(&spec).unwrap();

@@ -139,6 +139,25 @@ impl Default for DiggingSpec {
 }
 
 impl DiggingSpec {
+    /// Scales strike and swing together (keeping their split) so that the cutting edge
+    /// vibrates with `amplitude` (m), and places the mechanism's pin at the shovel's.
+    pub fn set_edge_amplitude(&mut self, amplitude: f64) -> Result<(), DiggingError> {
+        let sh = &self.shovel;
+        let pivot = [sh.edge_x - sh.pivot_behind_edge, 0.0, sh.pivot_height];
+        let edge = nalgebra::Vector3::new(sh.edge_x, 0.0, -sh.depth);
+        let m = VibrationMechanism {
+            pivot,
+            ..self.mechanism
+        };
+        self.mechanism = m.scaled_to(&edge, amplitude).ok_or_else(|| {
+            DiggingError::Invalid(format!(
+                "vibration amplitude {amplitude} m: use a finite value ≥ 0 and a mechanism \
+                 that moves the cutting edge"
+            ))
+        })?;
+        Ok(())
+    }
+
     /// Strip width actually used, m.
     pub fn strip_width(&self) -> f64 {
         self.strip_width

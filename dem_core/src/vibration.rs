@@ -27,7 +27,9 @@ pub struct VibrationMechanism {
     /// Strike direction in the x–z plane, angle above the travel direction, rad (the strike
     /// pushes forward and up into the soil face).
     pub strike_angle: f64,
-    /// Phase of the rotation relative to the strike, rad.
+    /// Phase of the rotation relative to the strike, rad. A positive rotation about +y swings
+    /// a cutting edge below and ahead of the pin backwards and down, so π makes the swing and
+    /// the strike add up at the edge (both drive it forward and up); 0 makes them cancel.
     pub rotation_phase: f64,
     /// Time constant of the hydraulic motor's frequency response, s.
     pub frequency_lag_s: f64,
@@ -42,10 +44,60 @@ impl Default for VibrationMechanism {
             rotation_amplitude: 0.01,
             strike_amplitude: 0.006,
             strike_angle: 20f64.to_radians(),
-            rotation_phase: 0.0,
+            rotation_phase: std::f64::consts::PI,
             frequency_lag_s: 0.4,
             speed_lag_s: 1.5,
         }
+    }
+}
+
+impl VibrationMechanism {
+    /// Displacement of a tool point `x` (tool frame, m) from its mean position at vibration
+    /// phase `phase`: the strike plus the swing about the pin.
+    pub fn displacement(&self, x: &Vec3, phase: f64) -> Vec3 {
+        let dir = Vec3::new(self.strike_angle.cos(), 0.0, self.strike_angle.sin());
+        let th = self.rotation_amplitude * (phase + self.rotation_phase).sin();
+        let rot = UnitQuaternion::from_axis_angle(&Unit::new_unchecked(Vec3::y()), th);
+        let pivot = Vec3::from(self.pivot);
+        let r = x - pivot;
+        dir * (self.strike_amplitude * phase.sin()) + rot * r - r
+    }
+
+    /// Vibration amplitude at a tool point `x` (tool frame, m): the largest distance from its
+    /// mean position over a cycle, i.e. half the stroke along the path's long axis.
+    pub fn amplitude_at(&self, x: &Vec3) -> f64 {
+        (0..720)
+            .map(|k| {
+                let ph = k as f64 * std::f64::consts::PI / 360.0;
+                self.displacement(x, ph).norm()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The same mechanism with strike and rotation scaled together so that the amplitude at
+    /// the point `x` (the cutting edge) is `amplitude`, m. Returns `None` for a negative or
+    /// non-finite amplitude or a mechanism that does not move `x`.
+    pub fn scaled_to(&self, x: &Vec3, amplitude: f64) -> Option<Self> {
+        if !(amplitude.is_finite() && amplitude >= 0.0) {
+            return None;
+        }
+        let mut m = *self;
+        // The swing is nonlinear in its angle only at second order: a few fixed-point steps
+        // bring the amplitude to 1e-12 relative.
+        for _ in 0..4 {
+            let now = m.amplitude_at(x);
+            if now <= 0.0 {
+                return (amplitude == 0.0).then_some(Self {
+                    strike_amplitude: 0.0,
+                    rotation_amplitude: 0.0,
+                    ..m
+                });
+            }
+            let k = amplitude / now;
+            m.strike_amplitude *= k;
+            m.rotation_amplitude *= k;
+        }
+        Some(m)
     }
 }
 
@@ -160,6 +212,36 @@ impl Kinematics for ShovelMotion {
 mod tests {
     use super::*;
     use nalgebra::Point3;
+
+    #[test]
+    fn swing_and_strike_add_up_at_the_cutting_edge() {
+        // The default shovel: pin 0.45 m behind and 0.5 m above the edge.
+        let m = VibrationMechanism {
+            pivot: [-0.45, 0.0, 0.30],
+            ..VibrationMechanism::default()
+        };
+        let edge = Vec3::new(0.0, 0.0, -0.2);
+        let swing = m.rotation_amplitude * 0.5f64.hypot(0.45);
+        let a = m.amplitude_at(&edge);
+        // In phase at the edge: nearly the sum (the two directions are 22° apart), never
+        // the difference that a zero rotation phase gives.
+        assert!(a > 0.97 * (m.strike_amplitude + swing), "{a}");
+        let cancel = VibrationMechanism {
+            rotation_phase: 0.0,
+            ..m
+        };
+        assert!(cancel.amplitude_at(&edge) < 0.5 * a);
+        // At the forward end of the stroke the edge is ahead of and above its mean position.
+        let d = m.displacement(&edge, std::f64::consts::FRAC_PI_2);
+        assert!(d.x > 0.0 && d.z > 0.0, "{d:?}");
+        // Scaling hits the requested amplitude and keeps the split.
+        let s = m.scaled_to(&edge, 0.018).unwrap();
+        assert!((s.amplitude_at(&edge) - 0.018).abs() < 1e-9);
+        let ratio = |m: &VibrationMechanism| m.strike_amplitude / m.rotation_amplitude;
+        assert!((ratio(&s) - ratio(&m)).abs() < 1e-9 * ratio(&m));
+        assert_eq!(m.scaled_to(&edge, 0.0).unwrap().amplitude_at(&edge), 0.0);
+        assert!(m.scaled_to(&edge, f64::NAN).is_none());
+    }
 
     #[test]
     fn velocity_matches_position_and_retargeting_is_continuous() {

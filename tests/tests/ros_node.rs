@@ -233,7 +233,7 @@ fn clock_advances() {
 }
 
 #[test]
-#[ignore = "physics gap, not a test problem: the calibrated twin's draught does not fall with vibration frequency (docs/calibration/clay.md; 5 -> 14.5 Hz at 1 km/h measured 4.5 kN -> 4.8-5.4 kN). Run with --ignored once the plant reproduces the field trend."]
+#[ignore = "physics gap, not a test problem: the calibrated twin's draught falls little with vibration frequency (docs/calibration/clay.md: 5 -> 12.5 Hz gives -1 % at 1 km/h and -5 % at 4 km/h in the DEM, against -23 % and -25 % in the field). Run with --ignored once the plant reproduces the field trend."]
 fn higher_vibration_setpoint_lowers_the_reported_draught() {
     let run = scenario();
     let (before, n0) = mean_draught(run, BEFORE);

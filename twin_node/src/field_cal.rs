@@ -16,8 +16,10 @@
 //! 1. DEM runs (`twin predict` physics) on a 2⁴ factorial: A × s × frequency × speed at the
 //!    corners of the field grid (cached as JSON in `--runs`).
 //! 2. Emulator: ln F regressed on A, ln s, f, ln v and their two-factor interactions.
-//! 3. (A, s) minimising the mean relative error over the training points, inside the design
-//!    box (no extrapolation); leave-one-frequency-out and leave-one-speed-out refits.
+//! 3. Inside the design box (no extrapolation): A from the shape of the response (the spread
+//!    of ln(F_twin/F_field) about its mean, so the level does not count), then s from the
+//!    level (mean relative error) at that A; leave-one-frequency-out and leave-one-speed-out
+//!    refits.
 //! 4. `--verify`: DEM runs at every training point with the calibrated (A, s).
 
 use crate::plant_setup::PlantArgs;
@@ -119,7 +121,15 @@ fn read_field(path: &Path) -> Result<Vec<FieldPoint>> {
     Ok(out)
 }
 
+/// The plant at amplitude `a` and absolute cohesion scale `s` (the design's s replaces the
+/// preset's own correction, so a recalibration does not compound on the last one).
 fn plant(preset: &str, a: f64, s: f64) -> PlantArgs {
+    let preset_scale = dem_core::plant::Preset::from_name(preset)
+        .map(|p| {
+            p.digging_spec("clay", dem_core::shovel::ShovelSpec::fork())
+                .cohesion_scale
+        })
+        .unwrap_or(1.0);
     PlantArgs {
         soil: "clay".into(),
         shovel: "fork".into(),
@@ -128,7 +138,8 @@ fn plant(preset: &str, a: f64, s: f64) -> PlantArgs {
         seed: 1,
         amplitude: Some(a),
         hysteretic_damping: None,
-        cohesion_scale: Some(s),
+        cohesion_scale: Some(s / preset_scale),
+        restitution_floor: None,
         strip_width: None,
         effects: None,
     }
@@ -219,21 +230,51 @@ fn mre(em: &Emulator, a: f64, s: f64, pts: &[FieldPoint]) -> f64 {
         / pts.len() as f64
 }
 
-/// Grid search then local refinement of (A, s) inside the design box.
+/// Spread of the log residuals ln(F_twin / F_field) about their mean, i.e. the relative
+/// error of the response's shape once its level is removed.
+fn shape_error(em: &Emulator, a: f64, s: f64, pts: &[FieldPoint]) -> f64 {
+    let r: Vec<f64> = pts
+        .iter()
+        .map(|p| (em.predict(a, s, p.f, p.v) / p.draught).ln())
+        .collect();
+    let m = r.iter().sum::<f64>() / r.len() as f64;
+    (r.iter().map(|x| (x - m).powi(2)).sum::<f64>() / r.len() as f64).sqrt()
+}
+
+/// Two stages on grids inside the design box: the amplitude from the shape of the response
+/// (its level removed), then the cohesion scale from the level (mean relative error) at that
+/// amplitude. The amplitude's physical role is the vibration effect; fitted on the level of a
+/// twin that cannot reach the field level, it would only pick whichever value draws most.
 fn calibrate(em: &Emulator, pts: &[FieldPoint], ar: (f64, f64), sr: (f64, f64)) -> (f64, f64) {
     let n = 60;
-    let mut best = (f64::INFINITY, ar.0, sr.0);
+    let grid = |r: (f64, f64), k: usize, log: bool| {
+        let t = k as f64 / n as f64;
+        if log {
+            (r.0.ln() + (r.1.ln() - r.0.ln()) * t).exp()
+        } else {
+            r.0 + (r.1 - r.0) * t
+        }
+    };
+    let mut best = (f64::INFINITY, ar.0);
     for i in 0..=n {
         for j in 0..=n {
-            let a = ar.0 + (ar.1 - ar.0) * i as f64 / n as f64;
-            let s = (sr.0.ln() + (sr.1.ln() - sr.0.ln()) * j as f64 / n as f64).exp();
-            let e = mre(em, a, s, pts);
+            let (a, s) = (grid(ar, i, false), grid(sr, j, true));
+            let e = shape_error(em, a, s, pts);
             if e < best.0 {
-                best = (e, a, s);
+                best = (e, a);
             }
         }
     }
-    (best.1, best.2)
+    let a = best.1;
+    let mut best_s = (f64::INFINITY, sr.0);
+    for j in 0..=n {
+        let s = grid(sr, j, true);
+        let e = mre(em, a, s, pts);
+        if e < best_s.0 {
+            best_s = (e, s);
+        }
+    }
+    (a, best_s.1)
 }
 
 fn heatmap(
@@ -383,6 +424,8 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
         a_cal * 1e3,
         s_cal
     )?;
+    writeln!(md, "- Objective: A from the shape of the response (level removed), then s from the level at that A (`twin_node/src/field_cal.rs`)")?;
+    writeln!(md, "- Shape error at the optimum (RMS of ln(F_twin/F_field) about its mean): **{:.1} %**", shape_error(&em, a_cal, s_cal, &pts) * 100.0)?;
     writeln!(md, "- Mean relative error over the {} training points (emulator): **{:.1} %** (target ≤ 5 %)\n", pts.len(), train * 100.0)?;
     let edge = |x: f64, r: (f64, f64)| (x - r.0).abs() < 1e-9 * r.1 || (x - r.1).abs() < 1e-9 * r.1;
     if train > 0.05 {

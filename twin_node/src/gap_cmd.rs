@@ -209,8 +209,10 @@ fn run_set(a: &SweepArgs, amp: f64, s: SetPlan) -> Result<()> {
         amplitude_m: amp,
         hysteretic_damping: a.plant.hysteretic_damping,
         cohesion_scale: a.plant.cohesion_scale,
+        restitution_floor: a.plant.restitution_floor,
         base_radius_m: base_radius,
         window_travel_m: a.window,
+        kinematics: cache::KINEMATICS_VERSION,
     };
     let path = a.out.join(format!("{}.json", s.name));
     let mut c = match RunCache::load(&path) {

@@ -39,18 +39,18 @@ pub struct PlantArgs {
     /// Cohesion multiplier on top of the preset's calibrated value.
     #[arg(long)]
     pub cohesion_scale: Option<f64>,
+    /// Lowest restitution of any contact (the `twin` preset uses 0.3 to keep its time step;
+    /// 0 runs the study's restitutions, soil–steel 0.05, at a time step about 20× smaller).
+    #[arg(long)]
+    pub restitution_floor: Option<f64>,
     /// TOML file with unmodelled effects to switch on (`[friction_reduction]`, ...).
     #[arg(long)]
     pub effects: Option<PathBuf>,
 }
 
-/// Calibrated vibration amplitude at the cutting edge, m (`docs/calibration/clay.md`: the
-/// optimum sits at the top of the 11–18 mm design range).
-pub const CALIBRATED_AMPLITUDE_M: f64 = 0.018;
-
-/// Distance from the pin to the cutting edge of the default shovels, m (0.45 m behind and
-/// 0.30 + 0.20 m above it).
-const PIN_TO_EDGE_M: f64 = 0.673;
+/// Calibrated vibration amplitude at the cutting edge, m (`docs/calibration/clay.md`: fitted
+/// on the shape of the field response, at the low end of the 6–18 mm design range).
+pub const CALIBRATED_AMPLITUDE_M: f64 = 0.006;
 
 impl PlantArgs {
     /// The shovel spec.
@@ -84,13 +84,17 @@ impl PlantArgs {
         if self.hysteretic_damping.is_some() {
             digging.hysteretic_damping = self.hysteretic_damping;
         }
+        if let Some(e) = self.restitution_floor {
+            if !(e.is_finite() && (0.0..1.0).contains(&e)) {
+                anyhow::bail!("restitution floor {e} is out of range: 0 (none) to below 1");
+            }
+            digging.min_restitution = (e > 0.0).then_some(e);
+        }
         let a = self.amplitude.unwrap_or(CALIBRATED_AMPLITUDE_M);
         if !(a.is_finite() && (0.0..=0.03).contains(&a)) {
             anyhow::bail!("amplitude {a} m is out of range: 0 to 0.03 m");
         }
-        // Split the tip amplitude as the default mechanism does: 6/11 strike, 5/11 rotation.
-        digging.mechanism.strike_amplitude = a * 6.0 / 11.0;
-        digging.mechanism.rotation_amplitude = a * 5.0 / 11.0 / PIN_TO_EDGE_M;
+        digging.set_edge_amplitude(a)?;
         let effects = match &self.effects {
             None => Effects::default(),
             Some(p) => {

@@ -174,7 +174,8 @@ pub struct Plant {
     strip: DiggingStrip,
     plc: PlcMeasurement,
     setpoints: Setpoints,
-    tip_radius: f64,
+    /// Cutting edge (on y = 0) in the tool frame, m.
+    tip: nalgebra::Vector3<f64>,
     hitch_n: f64,
     last_friction_factor: f64,
     /// Sum and count of the tool load over the running PLC cycle, and the last cycle's mean.
@@ -196,15 +197,13 @@ impl Plant {
             strip.set_cohesion_scale(s.scale)?;
         }
         let sh = strip.shovel();
-        let pivot = sh.pivot;
         let tip = nalgebra::Vector3::new(sh.cutting_edge_x, 0.0, sh.lowest_z);
-        let tip_radius = (tip - pivot).norm();
         let plc = PlcMeasurement::new(config.plc, config.effects.measurement.extra_lag_s, 0.0);
         let mut plant = Self {
             setpoints: init,
             strip,
             plc,
-            tip_radius,
+            tip,
             hitch_n: 0.0,
             last_friction_factor: 1.0,
             load_sum: ToolLoad::default(),
@@ -258,10 +257,9 @@ impl Plant {
         (v * KMH, f)
     }
 
-    /// Vibration amplitude at the cutting edge, m: strike plus rotation × pin-to-edge radius.
+    /// Vibration amplitude at the cutting edge, m (strike and swing about the pin combined).
     pub fn tip_amplitude(&self) -> f64 {
-        let m = &self.strip.motion().mechanism;
-        m.strike_amplitude + m.rotation_amplitude * self.tip_radius
+        self.strip.motion().mechanism.amplitude_at(&self.tip)
     }
 
     /// Velocity ratio Vr = 2π f A / v of the drives now (∞ at standstill with vibration).

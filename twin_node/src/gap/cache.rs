@@ -42,10 +42,25 @@ pub struct CacheConfig {
     /// Cohesion multiplier on top of the preset's (calibration).
     #[serde(default)]
     pub cohesion_scale: Option<f64>,
+    /// Restitution floor override (`--restitution-floor`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restitution_floor: Option<f64>,
     /// Base particle radius, m (the preset's unless overridden).
     pub base_radius_m: f64,
     /// Averaging window, m of travel.
     pub window_travel_m: f64,
+    /// Version of the vibration kinematics the runs used: 1 had the swing about the pin
+    /// cancel the strike at the cutting edge, 2 (current) has them add up
+    /// ([`KINEMATICS_VERSION`]).
+    #[serde(default = "kinematics_v1")]
+    pub kinematics: u32,
+}
+
+/// Version of the vibration kinematics of this build (see [`CacheConfig::kinematics`]).
+pub const KINEMATICS_VERSION: u32 = 2;
+
+fn kinematics_v1() -> u32 {
+    1
 }
 
 /// One cached steady run.

@@ -477,8 +477,10 @@ pub(crate) mod tests {
                 amplitude_m: 0.011,
                 hysteretic_damping: None,
                 cohesion_scale: None,
+                restitution_floor: None,
                 base_radius_m: 0.02,
                 window_travel_m: 0.8,
+                kinematics: super::cache::KINEMATICS_VERSION,
             },
             runs,
         }

@@ -116,6 +116,14 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
         .map(|f| f.scheme)
         .unwrap_or(Holdout::Frequency);
     let c = &cache.config;
+    if c.kinematics != super::cache::KINEMATICS_VERSION {
+        anyhow::bail!(
+            "the run cache was made with vibration kinematics v{} and this twin has v{}: \
+             re-run `twin gap sweep` before `--rerun`",
+            c.kinematics,
+            super::cache::KINEMATICS_VERSION
+        );
+    }
     let pa = PlantArgs {
         soil: c.soil.clone(),
         shovel: c.shovel.clone(),
@@ -125,6 +133,7 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
         amplitude: Some(c.amplitude_m),
         hysteretic_damping: c.hysteretic_damping,
         cohesion_scale: c.cohesion_scale,
+        restitution_floor: c.restitution_floor,
         strip_width: None,
         effects: None,
     };
