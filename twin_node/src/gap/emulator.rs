@@ -480,7 +480,7 @@ pub(crate) mod tests {
                 restitution_floor: None,
                 base_radius_m: 0.02,
                 window_travel_m: 0.8,
-                kinematics: super::cache::KINEMATICS_VERSION,
+                kinematics: crate::gap::cache::KINEMATICS_VERSION,
             },
             runs,
         }
