@@ -60,8 +60,11 @@ enum Command {
     Field(bag_cmd::FieldArgs),
     /// Compare the twin with the field: per-point errors, response-surface statistics, plots.
     Compare(bag_cmd::CompareArgs),
-    /// Replay a bag: `--drive` runs the twin through its recorded setpoints and records the response.
+    /// Replay a bag on DDS like `ros2 bag play` (`--rate`, `--clock`, `--topics`), or with
+    /// `--drive` run the twin through its recorded setpoints and record the response.
     Replay(replay::ReplayArgs),
+    /// Record DDS topics to a rosbag2/MCAP bag like `ros2 bag record` (default: the twin's topics).
+    Record(ros::dds_recorder::RecordArgs),
     /// Replay speed benchmark: read and decode a bag (bag seconds per wall second).
     #[command(hide = true)]
     ReplaySpeed(replay::ReplaySpeedArgs),
@@ -86,6 +89,7 @@ fn main() -> Result<()> {
         Command::Field(a) => bag_cmd::run_field(a),
         Command::Compare(a) => bag_cmd::run_compare(a),
         Command::Replay(a) => replay::run(a),
+        Command::Record(a) => ros::dds_recorder::run(a),
         Command::ReplaySpeed(a) => replay::speed(a),
     }
 }

@@ -8,7 +8,8 @@
 //!   The output bag holds the twin's topics as `twin run --record` writes them and every
 //!   recorded topic copied under a prefix (`/recorded/...`), so `twin compare BAG OUT` and
 //!   plots see both side by side.
-//! - without `--drive`: DDS replay (not in this build; see [`run`]).
+//! - without `--drive`: DDS replay like `ros2 bag play` (`--rate`, `--clock`, `--topics`,
+//!   `--delay`, `--discovery`), in [`crate::ros::playback`].
 //!
 //! Times: a bag that starts within its first simulated second (a twin recording) keeps its
 //! times; any other bag (e.g. a field log stamped with wall-clock time) is replayed with
@@ -41,6 +42,14 @@ pub struct ReplayArgs {
     /// DDS replay: only these topics.
     #[arg(long, num_args = 1..)]
     pub topics: Vec<String>,
+    /// DDS replay: wall seconds between creating the publishers and the first message, for
+    /// discovery to match running subscribers (samples sent before a match are lost).
+    #[arg(long, default_value_t = 0.5)]
+    pub delay: f64,
+    /// DDS replay: discovery range, localhost (default) or subnet, as `twin run`
+    /// (ROS_AUTOMATIC_DISCOVERY_RANGE is honoured when the flag is absent; ROS_DOMAIN_ID too).
+    #[arg(long, env = "ROS_AUTOMATIC_DISCOVERY_RANGE")]
+    pub discovery: Option<String>,
     /// Drive the twin with the recorded setpoints and record its response (no DDS).
     #[arg(long)]
     pub drive: bool,
@@ -63,17 +72,32 @@ pub struct ReplayArgs {
     pub plant: PlantArgs,
 }
 
-/// Runs `twin replay`.
+/// Runs `twin replay`: `--drive`, or DDS replay.
 pub fn run(a: ReplayArgs) -> Result<()> {
-    if !a.drive {
-        bail!(
-            "DDS replay of {} is not available in this build; use `twin replay {} --drive` to \
-             drive the twin with the recording, or `ros2 bag play` to publish it",
-            a.bag.display(),
-            a.bag.display()
-        );
+    if a.drive {
+        if a.clock || !a.topics.is_empty() {
+            tracing::warn!("--clock and --topics apply to DDS replay; --drive ignores them");
+        }
+        return drive(&a).map(|_| ());
     }
-    drive(&a).map(|_| ())
+    let o = crate::ros::playback::PlayOptions {
+        bag: a.bag.clone(),
+        rate: a.rate,
+        clock: a.clock,
+        topics: a.topics.clone(),
+        delay_s: a.delay,
+        discovery: crate::ros::discovery::DiscoveryRange::resolve(a.discovery.as_deref())?,
+        domain_id: crate::ros::discovery::domain_id(
+            std::env::var("ROS_DOMAIN_ID").ok().as_deref(),
+        )?,
+    };
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone())?;
+    }
+    let summary = crate::ros::playback::play(&o, &stop)?;
+    crate::ros::playback::print_summary(&summary);
+    Ok(())
 }
 
 /// Setpoints to apply while replaying: the initial ones and timed changes.

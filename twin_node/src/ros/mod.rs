@@ -20,10 +20,13 @@
 //! that does not decode (malformed CDR, wrong layout) is counted, logged and reported on
 //! `/diagnostics`, and the plant keeps its last good setpoint.
 
+pub mod dds_recorder;
 pub mod diagnostics;
 pub mod discovery;
 pub mod params;
+pub mod playback;
 pub mod qos;
+pub mod raw;
 pub mod topics;
 
 use crate::runtime::{RuntimeHandle, SetpointRequest, Source, TwinEvent};
