@@ -2,7 +2,8 @@
 //!
 //! - [`ros`]: ROS 2 messages as Rust types — the project's own `harvester_msgs` package (whose
 //!   `.msg` files, `package.xml` and `CMakeLists.txt` live beside this crate, buildable with
-//!   colcon) and the standard types the node uses — with CDR encoding ([`to_cdr`],
+//!   colcon) and the standard types the node uses (`can_msgs/msg/Frame` for the raw CAN frames
+//!   of the bags among them) — with CDR encoding ([`to_cdr`],
 //!   [`from_cdr`]), the [`RosMessage`] trait (type names, definitions, fields), a `.msg` parser
 //!   ([`ros::msg_def`]) and rosbag2/MCAP `ros2msg` schemas ([`ros2msg_schema`]).
 //! - [`can`]: the CAN frames of `dbc/harvester.dbc` (J1939 / ISO 11783 identifiers, codec,
@@ -21,6 +22,6 @@ pub use error::MsgError;
 pub use ros::cdr::{from_cdr, to_cdr};
 pub use ros::schema::ros2msg_schema;
 pub use ros::{
-    builtin_interfaces, diagnostic_msgs, geometry_msgs, harvester_msgs, rosgraph_msgs, std_msgs,
-    RosMessage,
+    builtin_interfaces, can_msgs, diagnostic_msgs, geometry_msgs, harvester_msgs, rosgraph_msgs,
+    std_msgs, RosMessage,
 };

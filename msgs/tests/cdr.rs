@@ -54,6 +54,32 @@ fn golden_empty_header() {
 }
 
 #[test]
+fn golden_can_frame() {
+    // Bytes of rosbags' serialize_cdr for the same message (an independent encoder): the
+    // uint8[8] array has no length prefix, `id` is aligned to 4 after the frame_id string.
+    let msg = msgs::can_msgs::Frame {
+        header: Header::new(
+            Time {
+                sec: 12,
+                nanosec: 500_000_000,
+            },
+            "rx",
+        ),
+        ..common::can_frame()
+    };
+    let expect = payload(&[
+        12, 0, 0, 0, 0x00, 0x65, 0xCD, 0x1D, // stamp
+        3, 0, 0, 0, b'r', b'x', 0, 0, // frame_id "rx", NUL, 1 byte of padding
+        0x81, 0x20, 0xFF, 0x18, // id
+        0, 1, 0, 8, // is_rtr, is_extended, is_error, dlc
+        1, 2, 3, 4, 5, 6, 7, 0xAB, // data
+    ]);
+    assert_eq!(to_cdr(&msg).unwrap(), expect);
+    assert_eq!(from_cdr::<msgs::can_msgs::Frame>(&expect).unwrap(), msg);
+    assert_eq!(msg.payload(), &[1, 2, 3, 4, 5, 6, 7, 0xAB]);
+}
+
+#[test]
 fn golden_plc_status() {
     let msg = PlcStatus {
         header: Header::new(
@@ -207,6 +233,7 @@ fn round_trips() {
     round_trip(&common::vibration_command());
     round_trip(&common::speed_command());
     round_trip(&common::field_observation());
+    round_trip(&common::can_frame());
     round_trip(&FieldObservation::default());
 }
 
@@ -249,6 +276,7 @@ fn truncated_payloads_are_errors() {
     truncations_fail(&common::vibration_command());
     truncations_fail(&common::speed_command());
     truncations_fail(&common::field_observation());
+    truncations_fail(&common::can_frame());
 }
 
 #[test]
@@ -360,6 +388,7 @@ fn garbage_is_rejected_or_decoded_never_a_panic() {
     check_garbage(&common::vibration_command());
     check_garbage(&common::speed_command());
     check_garbage(&common::field_observation());
+    check_garbage(&common::can_frame());
 }
 
 #[test]

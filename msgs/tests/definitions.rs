@@ -30,6 +30,7 @@ macro_rules! for_all_types {
         $check::<VibrationCommand>(&common::vibration_command());
         $check::<SpeedCommand>(&common::speed_command());
         $check::<FieldObservation>(&common::field_observation());
+        $check::<msgs::can_msgs::Frame>(&common::can_frame());
     }};
 }
 
@@ -191,7 +192,7 @@ fn type_names_and_registry() {
         msgs::rosgraph_msgs::Clock::dds_type_name(),
         "rosgraph_msgs::msg::dds_::Clock_"
     );
-    assert_eq!(known_types().count(), 13);
+    assert_eq!(known_types().count(), 14);
     assert_eq!(definition("harvester_msgs/msg/Nope"), None);
 }
 

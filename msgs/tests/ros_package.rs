@@ -198,6 +198,18 @@ fn upstream_definitions_keep_their_exact_lines() {
             "diagnostic_msgs/msg/DiagnosticArray",
             &["std_msgs/Header header", "DiagnosticStatus[] status"],
         ),
+        (
+            "can_msgs/msg/Frame",
+            &[
+                "std_msgs/Header header",
+                "uint32 id",
+                "bool is_rtr",
+                "bool is_extended",
+                "bool is_error",
+                "uint8 dlc",
+                "uint8[8] data",
+            ],
+        ),
     ];
     for (name, lines) in upstream {
         let file = read(&format!("ros_std/{name}.msg"));

@@ -1,16 +1,24 @@
 //! The CAN bridge on a real SocketCAN bus: a QEMU (TCG) VM with Debian's kernel and vcan
-//! modules boots a busybox initramfs that runs `twin run --no-ros --can vcan0` with
-//! candump/cansend/cangen/canplayer (can-utils) and the `plc_controller` example as peers.
-//! The twin's frames are decoded on the host with cantools (`tests/vm/decode_candump.py`).
+//! modules boots a busybox initramfs that runs `twin run --no-ros --can vcan0 --record bag`
+//! with candump/cansend/cangen/canplayer (can-utils) and the `plc_controller` example as
+//! peers. The twin's frames are decoded on the host with cantools
+//! (`tests/vm/decode_candump.py`); the bag recorded in the VM comes out on the console
+//! (tar, gzip, base64) and is read with the bag reader and the Python readers
+//! (`tests/python/bags/check_bag.py`: rosbags and mcap-ros2-support).
+//!
+//! Address claim (ISO 11783-5): a Request for Address Claimed is answered; a competing claim
+//! with a lower NAME moves the twin from 0x80 to 0x82 (0x81 is the PLC's, heard before), a
+//! higher one for 0x82 is refused, and the status frames follow the claimed address.
 //!
 //! Needs (Debian): qemu-system-x86 busybox-static can-utils xz-utils, apt lists (apt-get
-//! update; the kernel .deb is downloaded, not installed), python3 with cantools, and the
-//! release binaries: `cargo build --release -p twin_node --bins` (found in
-//! `$CARGO_TARGET_DIR/release` or `target/release`, or set TWIN_BIN / PLC_CONTROLLER_BIN).
-//! VM files are cached in `<target>/can-vm`.
+//! update; the kernel .deb is downloaded, not installed), python3 with cantools, rosbags,
+//! mcap and mcap-ros2-support, and the release binaries: `cargo build --release -p twin_node
+//! --bins` (found in `$CARGO_TARGET_DIR/release` or `target/release`, or set TWIN_BIN /
+//! PLC_CONTROLLER_BIN). VM files are cached in `<target>/can-vm`.
 
-use msgs::can::{self, SpeedCommand, VibrationCommand};
-use serde_json::Value;
+use msgs::can::{self, j1939, SpeedCommand, VibrationCommand};
+use msgs::can_msgs::Frame;
+use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::process::Command;
 
@@ -38,11 +46,14 @@ fn require_tools() {
         );
     }
     let ok = Command::new("python3")
-        .args(["-c", "import cantools"])
+        .args(["-c", "import cantools, rosbags, mcap_ros2"])
         .output()
         .map(|o| o.status.success())
         .unwrap_or(false);
-    assert!(ok, "python3 cantools is missing: `pip install cantools`");
+    assert!(
+        ok,
+        "python3 cantools / rosbags / mcap-ros2-support is missing: `pip install cantools rosbags mcap mcap-ros2-support`"
+    );
 }
 
 fn hex(d: &[u8]) -> String {
@@ -137,7 +148,7 @@ wait_for() {{ # pattern file seconds
   i=0; while ! grep -q "$1" "$2" 2>/dev/null; do i=$((i+1)); [ $i -gt $(($3*10)) ] && {{ log "timeout waiting for '$1'"; return 1; }}; sleep 0.1; done; }}
 up() {{ cut -d' ' -f1 /proc/uptime; }}
 # The twin starts before its interface exists: a clear error, then it connects.
-TWIN_LOG=info twin run --no-ros --can vcan0 --time-scale max --duration 1.6 --quiet > twin.out 2> twin.err &
+TWIN_LOG=info twin run --no-ros --can vcan0 --time-scale max --duration 1.6 --quiet --record bag > twin.out 2> twin.err &
 TWIN=$!
 wait_for "does not exist" twin.err 60 && log "missing interface reported"
 ip link add dev vcan0 type vcan && ip link set up vcan0
@@ -147,6 +158,15 @@ wait_for "connected" twin.err 60 && log "connected at $(up)"
 wait_for "vcan0 0CFE45F0" dump.log 120 && log "first status frame at $(up)"
 cansend vcan0 {good}
 cansend vcan0 {spd}
+sleep 0.3
+# Address claim: a Request for Address Claimed (global, from the null address) is answered;
+# a lower NAME takes 0x80, the twin moves to 0x82 (0x81 was heard: the PLC's); a higher NAME
+# for 0x82 loses; a Request to 0x82 is answered.
+cansend vcan0 18EAFFFE#00EE00
+cansend vcan0 18EEFF80#0100000000000000
+wait_for "vcan0 18FF1082" dump.log 120 && log "status from 0x82"
+cansend vcan0 18EEFF82#FFFFFFFFFFFFFFFF
+cansend vcan0 18EA82FE#00EE00
 sleep 0.3
 # Bad traffic: short frame, bad checksum, repeated counter, stale counter, unknown ids,
 # 11-bit frame, remote frame, error frame, n/a value, a valid frame with an invalid value.
@@ -171,7 +191,7 @@ T1=$(up)
 log "flood sent in $T0 .. $T1 s"
 # The bus goes down and comes back.
 ip link set down vcan0
-wait_for "lost" twin.err 30 && log "bus loss reported"
+wait_for "CAN bus vcan0 lost" twin.err 30 && log "bus loss reported"
 ip link set up vcan0
 # candump ends when its interface goes down: a new one appends.
 candump -L vcan0 >> dump.log &
@@ -180,7 +200,10 @@ i=0; while [ $(grep -c "connected" twin.err) -lt 2 ] && [ $i -lt 300 ]; do sleep
 log "reconnected: $(grep -c connected twin.err) connections"
 # Silence -> stale fallback of both streams; then the PLC logic for 4 cycles (any counter
 # starts a stream after a fallback), then silence again -> the vibration stream falls back.
-wait_for "CAN command stale" twin.err 300 && log "stale fallback reported"
+# Both streams must have fallen back (speed first: its last frame is older) before the PLC
+# starts, or its first command meets the flood's counter and is refused as stale.
+i=0; while [ $(grep -c "CAN command stale" twin.err) -lt 2 ] && [ $i -lt 3000 ]; do sleep 0.1; i=$((i+1)); done
+[ $(grep -c "CAN command stale" twin.err) -ge 2 ] && log "stale fallback reported"
 plc_controller --can vcan0 --limit 9000 --frames 4 --idle 120 > plc.out 2>&1
 log "plc_controller exit $?"
 i=0; while [ $(grep -c "CAN command stale" twin.err) -lt 3 ] && [ $i -lt 3000 ]; do sleep 0.1; i=$((i+1)); done
@@ -191,6 +214,7 @@ echo "=== twin.out"; cat twin.out
 echo "=== twin.err"; grep -E "CAN|can|stale|ERROR|WARN|panic" twin.err | head -40
 echo "=== plc.out"; cat plc.out
 echo "=== candump"; cat dump.log | grep -v -E "1ABCDE00|18FF40|18FF3081|18FF2081|18FF2181"
+echo "=== bag"; tar -cf - bag | gzip -1 | base64
 echo "=== end"
 "#,
         spd = spd(2.5, 0),
@@ -262,7 +286,7 @@ fn run_vm(p: &Plan, timeout_s: u64) -> String {
     console
 }
 
-fn decode_dump(console: &str) -> Value {
+fn decode_dump(console: &str, name: u64) -> Value {
     let dir = target_dir().join("can-vm");
     let path = dir.join("candump.log");
     std::fs::write(&path, section(console, "candump")).unwrap();
@@ -270,6 +294,7 @@ fn decode_dump(console: &str) -> Value {
         .arg(root().join("tests/vm/decode_candump.py"))
         .arg(root().join("msgs/dbc/harvester.dbc"))
         .arg(&path)
+        .arg(format!("{name:016X}"))
         .output()
         .unwrap();
     assert!(
@@ -278,6 +303,150 @@ fn decode_dump(console: &str) -> Value {
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// The bag recorded in the VM (printed as a base64 tar.gz), unpacked under the cache.
+fn unpack_bag(console: &str) -> std::path::PathBuf {
+    let cache = target_dir().join("can-vm");
+    let b64 = cache.join("bag.tar.gz.b64");
+    std::fs::write(&b64, section(console, "bag")).unwrap();
+    let out = cache.join("bag-out");
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let st = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "base64 -d '{}' | tar -xzf - -C '{}'",
+            b64.display(),
+            out.display()
+        ))
+        .status()
+        .unwrap();
+    assert!(
+        st.success(),
+        "unpacking the VM's bag {} failed",
+        b64.display()
+    );
+    out.join("bag")
+}
+
+/// The frames topic of the VM's bag: every frame the bridge read and wrote, with the
+/// commands cansend injected, the bad traffic, the address-claim traffic and the status.
+fn check_bag(bag_dir: &std::path::Path, b: &Value, name: u64) {
+    let bag = bags::Bag::open(bag_dir).unwrap_or_else(|e| panic!("{}: {e}", bag_dir.display()));
+    let frames: Vec<Frame> = bag
+        .read_topic::<Frame>("/harvester/can/frames")
+        .unwrap()
+        .into_iter()
+        .map(|(t, f)| {
+            assert_eq!(f.header.stamp.as_nanos() as u64, t, "stamp = log time");
+            f
+        })
+        .collect();
+    let rx: Vec<&Frame> = frames
+        .iter()
+        .filter(|f| f.header.frame_id == "rx")
+        .collect();
+    let tx: Vec<&Frame> = frames
+        .iter()
+        .filter(|f| f.header.frame_id == "tx")
+        .collect();
+    assert_eq!(rx.len() + tx.len(), frames.len(), "direction rx or tx");
+    // Exactly what the bridge counted: nothing read or written is missing.
+    assert_eq!(Some(rx.len() as u64), b["rx_frames"].as_u64(), "{b}");
+    assert_eq!(Some(tx.len() as u64), b["tx_frames"].as_u64(), "{b}");
+    let good = VibrationCommand {
+        frequency_hz: 12.5,
+        counter: 0,
+    }
+    .encode()
+    .unwrap();
+    let has = |v: &[&Frame], id: u32, data: &[u8]| {
+        v.iter()
+            .any(|f| f.id == id && f.is_extended && f.payload() == data)
+    };
+    assert!(
+        has(&rx, can::VIBRATION_COMMAND.id, &good),
+        "the first command"
+    );
+    assert!(
+        has(&rx, 0x18EE_FF80, &1u64.to_le_bytes()),
+        "the rival claim"
+    );
+    assert!(has(&rx, 0x18EA_FFFE, &[0x00, 0xEE, 0x00]), "the request");
+    assert!(rx
+        .iter()
+        .any(|f| f.is_rtr && f.id == can::VIBRATION_COMMAND.id));
+    assert!(rx.iter().any(|f| f.is_error));
+    assert!(rx
+        .iter()
+        .any(|f| !f.is_extended && f.id == 0x123 && f.payload() == [0x11, 0x22]));
+    for sa in [0x80, 0x82] {
+        let (id, data) = j1939::address_claimed(name, sa);
+        assert!(has(&tx, id, &data), "claim from 0x{sa:02X}");
+    }
+    let status: Vec<&&Frame> = tx
+        .iter()
+        .filter(|f| j1939::pgn(f.id) == can::HARVESTER_STATUS.pgn)
+        .collect();
+    for f in &status {
+        assert!(can::decode(f.id, f.payload()).is_ok(), "{f:?}");
+    }
+    let from = |sa: u8| {
+        status
+            .iter()
+            .filter(|f| j1939::source_address(f.id) == sa)
+            .count()
+    };
+    assert!(
+        from(0x80) >= 1 && from(0x82) >= 1,
+        "status from 0x80 then 0x82"
+    );
+    assert_eq!(from(0x80) + from(0x82), status.len());
+    let t: Vec<f64> = status
+        .iter()
+        .map(|f| f.header.stamp.as_secs_f64())
+        .collect();
+    assert!(
+        t.windows(2).all(|w| w[1] > w[0]) && t[t.len() - 1] <= 1.65,
+        "status frames at their PLC cycles: {t:?}"
+    );
+    // The Python readers decode every message, the frames with the bag's own schema.
+    let topics: serde_json::Map<String, Value> = bag
+        .info()
+        .topics
+        .iter()
+        .map(|t| (t.name.clone(), json!(t.message_count)))
+        .collect();
+    let expect = json!({
+        "topics": topics,
+        "values": [{"topic": "/harvester/can/frames", "index": 0, "field": "is_extended", "value": true}],
+    });
+    let path = target_dir().join("can-vm").join("bag-expect.json");
+    std::fs::write(&path, expect.to_string()).unwrap();
+    let out = Command::new("python3")
+        .arg(root().join("tests/python/bags/check_bag.py"))
+        .arg(bag_dir)
+        .arg("--msg-dir")
+        .arg(root().join("msgs/msg"))
+        .arg("--expect")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "check_bag.py on the VM's bag:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!(
+        "bag: {} frames ({} rx, {} tx), {} status frames; {}",
+        frames.len(),
+        rx.len(),
+        tx.len(),
+        status.len(),
+        String::from_utf8_lossy(&out.stdout).trim()
+    );
 }
 
 fn bridge_json(console: &str) -> Value {
@@ -333,8 +502,26 @@ fn twin_on_vcan_in_a_vm() {
         "vibration + speed, then vibration again"
     );
     assert!(n("connects") >= 2 && n("bus_lost") >= 1, "{b}");
+    // Address claim: moved once, defended once, two requests answered, one claim per
+    // connection; claimed at 0x82 in the end.
+    assert_eq!(
+        (
+            n("address_changes"),
+            n("address_contests"),
+            n("claim_requests"),
+            n("cannot_claim")
+        ),
+        (1, 2, 2, 0),
+        "{b}"
+    );
+    assert_eq!(n("claims_sent"), n("connects") + 4, "{b}");
+    assert_eq!(n("source_address"), 0x82);
+    assert_eq!(b["address_state"], "claimed");
+    assert_eq!(b["command_timeout_s"].as_f64(), Some(0.3));
+    let name =
+        u64::from_str_radix(b["name"].as_str().unwrap().trim_start_matches("0x"), 16).unwrap();
     // The twin's frames, decoded by cantools from candump's log.
-    let d = decode_dump(&console);
+    let d = decode_dump(&console, name);
     println!("candump decoded: {d:#}");
     let c = &d["counts"];
     let hs = c["HarvesterStatus"].as_u64().unwrap();
@@ -353,6 +540,31 @@ fn twin_on_vcan_in_a_vm() {
     }
     assert_eq!(d["undecodable"], 0);
     assert!(d["bad_crc"].as_object().unwrap().is_empty(), "{d}");
+    // HarvesterStatus from 0x80, then only from 0x82; the twin's claims (and answers) on the
+    // bus from both addresses, the rival's claims beside them.
+    let runs: Vec<u64> = d["status_sources"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r[0].as_u64().unwrap())
+        .collect();
+    assert_eq!(runs, vec![0x80, 0x82], "{d}");
+    let claims = d["claims"].as_array().unwrap();
+    let ours = |sa: u64| {
+        claims
+            .iter()
+            .filter(|c| c["sa"] == sa && c["name"].as_u64() == Some(name))
+            .count()
+    };
+    assert!(ours(0x80) >= 1 && ours(0x82) >= 3, "{d}");
+    // Nothing but claims within 250 ms (candump's wall clock) of claiming an address.
+    let holdoff = d["claim_holdoff"].as_array().unwrap();
+    assert!(holdoff.iter().any(|h| h["sa"] == 0x82), "{d}");
+    for h in holdoff {
+        let gap = h["gap_s"].as_f64().unwrap_or(f64::INFINITY);
+        assert!(gap >= 0.25, "a frame {gap} s after claiming: {h}");
+    }
+    check_bag(&unpack_bag(&console), &b, name);
     let f: Vec<f64> = d["frequency_setpoints"]
         .as_array()
         .unwrap()

@@ -9,11 +9,18 @@
 //! | `<ns>/plc/cmd/vibration`, `<ns>/plc/cmd/speed` | accepted setpoints | reliable, keep last 10 |
 //! | `/clock` | `rosgraph_msgs/msg/Clock` | clock (best effort, keep last 1) |
 //! | `/diagnostics` | `diagnostic_msgs/msg/DiagnosticArray` | reliable, keep last 10 |
+//! | `<ns>/can/frames` (with `--can`) | `can_msgs/msg/Frame` | reliable, keep last 100 |
+//!
+//! `<ns>/can/frames` holds every frame the CAN bridge wrote or read (valid or not):
+//! `header.frame_id` is `tx` or `rx`, and stamp and log time are the simulated time the bridge
+//! had reached when it wrote or read the frame (see `crate::can`). The frames come on their
+//! own channel from the bridge, not as runtime events; the topic appears with its first frame.
 //!
 //! The [`BagWriter`] closes its open chunk at least once a wall second, so a killed recording
 //! loses at most the last second (`twin bag recover` restores the rest); SIGINT/SIGTERM stop
 //! the runtime, whose `Stopped` event makes the recorder finish the bag cleanly.
 
+use crate::can::RecordedFrame;
 use crate::ros::diagnostics::DiagState;
 use crate::ros::params::NodeParams;
 use crate::ros::topics;
@@ -22,6 +29,7 @@ use anyhow::{Context as _, Result};
 use bags::{BagWriter, Qos, TopicId, WriterOptions, WrittenBag};
 use dem_core::plant::Setpoint;
 use msgs::builtin_interfaces::Time;
+use msgs::can_msgs::Frame;
 use msgs::diagnostic_msgs::DiagnosticArray;
 use msgs::geometry_msgs::WrenchStamped;
 use msgs::harvester_msgs::{PlcStatus, SpeedCommand, VibrationCommand};
@@ -41,6 +49,9 @@ fn clock_qos() -> Qos {
         ..Qos::sensor_data()
     }
 }
+
+/// The raw CAN frames topic, relative to the namespace.
+pub const CAN_FRAMES: &str = "can/frames";
 
 /// Simulated seconds to bag nanoseconds (negative times clamp to 0).
 pub fn sim_ns(t_s: f64) -> u64 {
@@ -74,6 +85,7 @@ pub struct BagSink {
     /// `rosbags` report connection counts that disagree with what it iterates.
     vibration: Option<TopicId>,
     speed: Option<TopicId>,
+    can_frames: Option<TopicId>,
     diag: DiagState,
     /// Added to every simulated time (ns): replay aligns the twin with the recorded bag.
     offset_ns: u64,
@@ -104,6 +116,7 @@ impl BagSink {
             namespace: namespace.to_string(),
             vibration: None,
             speed: None,
+            can_frames: None,
             diag: DiagState::new(&node, params),
             offset_ns: 0,
         })
@@ -216,9 +229,32 @@ impl BagSink {
                 return Ok(true);
             }
         }
-        // Hook for raw CAN frames: when the CAN bridge publishes its frames as events, add a
-        // `<ns>/can/frames` topic in `create` and write them here.
         Ok(false)
+    }
+
+    /// Writes one frame of the CAN bridge to `<ns>/can/frames`.
+    pub fn can_frame(&mut self, f: &RecordedFrame) -> Result<()> {
+        let id = match self.can_frames {
+            Some(id) => id,
+            None => *self
+                .can_frames
+                .insert(self.writer.add_message_topic::<Frame>(
+                    &topic_name(&self.namespace, CAN_FRAMES),
+                    &Qos::reliable(100),
+                )?),
+        };
+        let (ns, stamp) = self.stamp(f.time_s);
+        let m = Frame {
+            header: Header::new(stamp, f.direction.as_str()),
+            id: f.id,
+            is_rtr: f.rtr,
+            is_extended: f.extended,
+            is_error: f.error,
+            dlc: f.dlc,
+            data: f.data,
+        };
+        self.writer.write_message(id, ns, &m)?;
+        Ok(())
     }
 
     fn write_diagnostics(&mut self) -> Result<()> {
@@ -263,12 +299,14 @@ pub struct Recorder {
 
 impl Recorder {
     /// Creates the bag (failing at once when `dir` exists and is not empty) and starts
-    /// recording `events` (subscribe before the runtime produces what should be recorded).
+    /// recording `events` (subscribe before the runtime produces what should be recorded) and,
+    /// when given, the CAN bridge's frames (their sender is `crate::can::BridgeConfig::record`).
     pub fn start(
         dir: &Path,
         namespace: &str,
         params: NodeParams,
         events: Receiver<TwinEvent>,
+        can_frames: Option<Receiver<RecordedFrame>>,
     ) -> Result<Recorder> {
         let sink = BagSink::create(dir, namespace, params)?;
         tracing::info!("recording to {}", dir.display());
@@ -276,7 +314,7 @@ impl Recorder {
         let stop2 = stop.clone();
         let thread = std::thread::Builder::new()
             .name("twin-record".into())
-            .spawn(move || record_loop(sink, events, stop2))
+            .spawn(move || record_loop(sink, events, can_frames, stop2))
             .context("spawning the recorder thread")?;
         Ok(Recorder {
             stop,
@@ -311,17 +349,47 @@ impl Drop for Recorder {
     }
 }
 
+/// Writes the CAN frames waiting in `frames`.
+fn take_frames(sink: &mut BagSink, frames: Option<&Receiver<RecordedFrame>>) -> Result<()> {
+    if let Some(rx) = frames {
+        while let Ok(f) = rx.try_recv() {
+            sink.can_frame(&f)?;
+        }
+    }
+    Ok(())
+}
+
+/// After the runtime stopped, the bridge still writes what it read and sent until it sees
+/// `Stopped` itself: takes its frames until it hangs up (at most `limit`).
+fn finish_frames(sink: &mut BagSink, rx: &Receiver<RecordedFrame>, limit: Duration) -> Result<()> {
+    let end = std::time::Instant::now() + limit;
+    loop {
+        let left = end.saturating_duration_since(std::time::Instant::now());
+        match rx.recv_timeout(left) {
+            Ok(f) => sink.can_frame(&f)?,
+            Err(_) => return Ok(()),
+        }
+    }
+}
+
 fn record_loop(
     mut sink: BagSink,
     events: Receiver<TwinEvent>,
+    frames: Option<Receiver<RecordedFrame>>,
     stop: Arc<AtomicBool>,
 ) -> Result<RecordSummary> {
     let mut failure = None;
+    // CAN frames arrive on their own channel: wake often enough to take them.
+    let wait = Duration::from_millis(if frames.is_some() { 20 } else { 200 });
     while !stop.load(Ordering::SeqCst) {
-        let step = match events.recv_timeout(Duration::from_millis(200)) {
-            Ok(e) => sink.event(&e).and_then(|last| sink.tick().map(|()| last)),
+        let step = match events.recv_timeout(wait) {
+            Ok(e) => take_frames(&mut sink, frames.as_ref())
+                .and_then(|()| sink.event(&e))
+                .and_then(|last| sink.tick().map(|()| last)),
             // Keeps the one-second flush bound while the runtime is quiet.
-            Err(RecvTimeoutError::Timeout) => sink.tick().map(|()| false),
+            Err(RecvTimeoutError::Timeout) => take_frames(&mut sink, frames.as_ref())
+                .and_then(|()| sink.tick())
+                .map(|()| false),
             Err(RecvTimeoutError::Disconnected) => Ok(true),
         };
         match step {
@@ -332,6 +400,14 @@ fn record_loop(
                 tracing::error!("recording stopped: {e:#}");
                 failure = Some(e);
                 break;
+            }
+        }
+    }
+    if failure.is_none() {
+        if let Some(rx) = &frames {
+            if let Err(e) = finish_frames(&mut sink, rx, Duration::from_secs(2)) {
+                tracing::error!("recording stopped: {e:#}");
+                failure = Some(e);
             }
         }
     }
@@ -376,5 +452,82 @@ mod tests {
         let q = clock_qos();
         assert_eq!(q.depth, 1);
         assert_eq!(q.reliability, Qos::sensor_data().reliability);
+    }
+
+    fn params() -> NodeParams {
+        NodeParams {
+            time_scale: crate::runtime::TimeScale::Max,
+            plc_period_s: 0.1,
+            soil: "clay".into(),
+            shovel: "fork".into(),
+            depth_m: 0.2,
+            preset: "twin".into(),
+        }
+    }
+
+    fn frame(time_s: f64, direction: crate::can::Direction, id: u32, dlc: u8) -> RecordedFrame {
+        RecordedFrame {
+            time_s,
+            direction,
+            id,
+            extended: id > 0x7FF,
+            rtr: false,
+            error: false,
+            dlc,
+            data: [dlc; 8],
+        }
+    }
+
+    /// Frames from the bridge's channel land on `<ns>/can/frames`, those sent after the
+    /// runtime's `Stopped` included, and read back with the bag reader.
+    #[test]
+    fn can_frames_are_recorded_and_read_back() {
+        use crate::can::Direction::{Rx, Tx};
+        let dir = std::env::temp_dir().join(format!("twin-record-can-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (ev_tx, ev_rx) = std::sync::mpsc::channel();
+        let (fr_tx, fr_rx) = std::sync::mpsc::channel();
+        let rec = Recorder::start(&dir, "/harvester", params(), ev_rx, Some(fr_rx)).unwrap();
+        ev_tx.send(TwinEvent::Clock(0.1)).unwrap();
+        let mut sent = vec![
+            frame(0.1, Tx, 0x18EE_FF80, 8),
+            frame(0.1, Rx, 0x18FF_2081, 8),
+            frame(0.2, Rx, 0x123, 2),
+            RecordedFrame {
+                rtr: true,
+                ..frame(0.2, Rx, 0x18FF_2081, 8)
+            },
+        ];
+        for f in &sent {
+            fr_tx.send(*f).unwrap();
+        }
+        ev_tx.send(TwinEvent::Stopped(Default::default())).unwrap();
+        // The bridge's last frames, after the runtime stopped.
+        let late = frame(0.3, Tx, 0x18FF_1080, 8);
+        fr_tx.send(late).unwrap();
+        sent.push(late);
+        drop(fr_tx);
+        let summary = rec.finish().unwrap();
+        let bag = bags::Bag::open(&summary.dir).unwrap();
+        let got = bag.read_topic::<Frame>("/harvester/can/frames").unwrap();
+        assert_eq!(got.len(), sent.len());
+        let info = bag.info();
+        let topic = info
+            .topics
+            .iter()
+            .find(|t| t.name == "/harvester/can/frames")
+            .expect("topic listed");
+        assert_eq!(topic.type_name, "can_msgs/msg/Frame");
+        assert_eq!(topic.message_count, sent.len() as u64);
+        for (f, (t_ns, m)) in sent.iter().zip(&got) {
+            assert_eq!(*t_ns, sim_ns(f.time_s));
+            assert_eq!(m.header.stamp.as_nanos() as u64, *t_ns);
+            assert_eq!(m.header.frame_id, f.direction.as_str());
+            assert_eq!(
+                (m.id, m.is_extended, m.is_rtr, m.dlc, m.data),
+                (f.id, f.extended, f.rtr, f.dlc, f.data)
+            );
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -42,6 +42,18 @@ pub struct RunArgs {
     /// Mirror the PLC frames on this SocketCAN interface.
     #[arg(long)]
     pub can: Option<String>,
+    /// CAN command timeout, s of simulated time: a command stream without a valid frame for
+    /// this long falls back (vibration off, speed 0). At least one PLC cycle.
+    #[arg(long, default_value_t = 0.3, value_name = "SECONDS")]
+    pub can_timeout: f64,
+    /// J1939 source address the twin's harvester ECU claims (ISO 11783-5 address claim),
+    /// decimal or 0x hex; it moves to a free one in 0x80-0xF7 when a lower NAME takes it.
+    #[arg(long, default_value = "0x80", value_name = "SA", value_parser = parse_can_address)]
+    pub can_address: u8,
+    /// 64-bit NAME of the twin's ECU, hex [default: 0xA010800000000001: industry group 2,
+    /// root harvesters, self-configurable, placeholder manufacturer code 0].
+    #[arg(long, value_name = "HEX", value_parser = crate::can::address_claim::parse_name)]
+    pub can_name: Option<u64>,
     /// Record every twin topic to this rosbag2 directory.
     #[arg(long)]
     pub record: Option<PathBuf>,
@@ -50,8 +62,24 @@ pub struct RunArgs {
     pub quiet: bool,
 }
 
+fn parse_can_address(s: &str) -> Result<u8, String> {
+    crate::can::address_claim::parse_address(s, crate::can::TRACTOR_ROLE_ADDRESS)
+}
+
 /// Runs the twin until the duration ends or a signal arrives.
 pub fn run(a: RunArgs) -> Result<()> {
+    if a.can.is_some() {
+        crate::can::check_command_timeout(a.can_timeout, a.plc_period)
+            .map_err(|e| anyhow::anyhow!("--can-timeout: {e}"))?;
+    }
+    // The CAN bridge's frames go to the recorder on their own channel.
+    let (can_record_tx, can_record_rx) = match (&a.can, &a.record) {
+        (Some(_), Some(_)) => {
+            let (tx, rx) = std::sync::mpsc::channel();
+            (Some(tx), Some(rx))
+        }
+        _ => (None, None),
+    };
     let initial = Setpoints {
         frequency_hz: a.frequency,
         speed_kmh: a.speed,
@@ -97,6 +125,7 @@ pub fn run(a: RunArgs) -> Result<()> {
                 preset: a.plant.preset.clone(),
             },
             handle.subscribe(),
+            can_record_rx,
         )?),
     };
     // --- end recorder ---
@@ -127,11 +156,19 @@ pub fn run(a: RunArgs) -> Result<()> {
     let can = match &a.can {
         None => None,
         Some(iface) => {
-            let bridge = crate::can::CanBridge::spawn(
-                crate::can::BridgeConfig::new(iface),
-                handle.subscribe(),
-                handle.commands(),
-            )?;
+            let config = crate::can::BridgeConfig {
+                core: crate::can::CoreConfig {
+                    command_timeout_s: a.can_timeout,
+                    name: a
+                        .can_name
+                        .unwrap_or_else(|| crate::can::address_claim::default_name().to_u64()),
+                    address: a.can_address,
+                },
+                record: can_record_tx,
+                ..crate::can::BridgeConfig::new(iface)
+            };
+            let bridge =
+                crate::can::CanBridge::spawn(config, handle.subscribe(), handle.commands())?;
             handle.attach_can(iface, bridge.stats());
             Some(bridge)
         }

@@ -19,7 +19,11 @@
 //! | [`SpeedCommand`] | 0xFF21 (Proprietary B) | 0x18FF2181 | PLC logic | 100 ms, stale after 300 ms |
 //!
 //! Receivers match on the PGN ([`j1939::pgn`]), not on priority or source address, as J1939
-//! receivers do: a PLC at another source address is still heard.
+//! receivers do: a PLC at another source address is still heard. The twin's harvester-ECU
+//! frames (0xFF10, 0xFF11) go out from the address it claimed (ISO 11783-5 address claim,
+//! default 0x80, another dynamic address after losing a contest); the ids above are the
+//! defaults. The network-management frames of the claim (Address Claimed 0xEE00, Request
+//! 0xEA00, the 64-bit [`j1939::Name`]) are in [`j1939`], not in the DBC.
 //!
 //! # Integrity: rolling counter and checksum
 //! The Proprietary B frames carry a 4-bit rolling counter (byte 6, bits 0–3: +1 per frame of

@@ -10,6 +10,7 @@ pub mod msg_def;
 pub mod schema;
 
 pub mod builtin_interfaces;
+pub mod can_msgs;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod harvester_msgs;
@@ -123,6 +124,7 @@ const REGISTRY: &[(&str, &str)] = &[
         harvester_msgs::FieldObservation::TYPE_NAME,
         harvester_msgs::FieldObservation::DEFINITION,
     ),
+    (can_msgs::Frame::TYPE_NAME, can_msgs::Frame::DEFINITION),
 ];
 
 /// The ROS type names (`pkg/msg/Name`) of every message this crate knows.

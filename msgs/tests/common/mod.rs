@@ -6,6 +6,7 @@
 use std::fmt;
 
 use msgs::builtin_interfaces::Time;
+use msgs::can_msgs::Frame;
 use msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use msgs::geometry_msgs::{Vector3, Wrench, WrenchStamped};
 use msgs::harvester_msgs::{FieldObservation, PlcStatus, SpeedCommand, VibrationCommand};
@@ -415,5 +416,17 @@ pub fn field_observation() -> FieldObservation {
         depth_m: 0.3,
         draught_n: 8_500.0,
         drawbar_power_kw: 21.5,
+    }
+}
+
+pub fn can_frame() -> Frame {
+    Frame {
+        header: Header::new(time(), "rx"),
+        id: 0x18FF_2081,
+        is_rtr: false,
+        is_extended: true,
+        is_error: false,
+        dlc: 8,
+        data: [1, 2, 3, 4, 5, 6, 7, 0xAB],
     }
 }

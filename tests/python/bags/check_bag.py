@@ -2,7 +2,8 @@
 """Opens a bag with two independent readers and checks counts and values.
 
 Readers: `rosbags` (rosbags.rosbag2.Reader on the bag directory *and* on each .mcap file,
-typestore = ROS 2 Jazzy + this project's harvester_msgs from msgs/msg) and `mcap` +
+typestore = ROS 2 Jazzy + this project's harvester_msgs from msgs/msg + types the Jazzy store
+lacks, such as can_msgs/msg/Frame, from the bag's own ros2msg schemas) and `mcap` +
 `mcap-ros2-support` (decoding from the schema text embedded in the file).
 
 Usage: check_bag.py BAG_DIR --msg-dir msgs/msg --expect EXPECT.json
@@ -46,6 +47,14 @@ def typestore_with(msg_dir: Path):
     return store
 
 
+def register_bag_types(store, connections):
+    """Adds the types the typestore lacks (e.g. can_msgs/msg/Frame) from the ros2msg schema the
+    bag carries: so a wrong schema fails here, as it would for any reader of the bag."""
+    for conn in connections:
+        if conn.msgtype not in store.fielddefs and conn.msgdef.data:
+            store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
+
+
 def field_of(msg, dotted: str):
     for part in dotted.split("."):
         msg = msg[int(part)] if part.isdigit() else getattr(msg, part)
@@ -83,6 +92,7 @@ def check_counts(reader_name, counts, expect, failures):
 def read_rosbags(path: Path, store, failures, name):
     counts, decoded = {}, {}
     with Reader(path) as reader:
+        register_bag_types(store, reader.connections)
         for conn, _t, raw in reader.messages():
             msg = store.deserialize_cdr(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1

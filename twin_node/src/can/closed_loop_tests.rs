@@ -41,6 +41,9 @@ fn closed_loop(limit_n: f64, duration_s: f64) -> (Vec<(f64, f64, f64)>, super::C
     let commands = handle.commands();
     let stats = Arc::new(CanStats::default());
     let mut core = BridgeCore::new(CoreConfig::default(), stats.clone());
+    // Wall time of the bridge: the address claim at 0, everything after its hold-off.
+    core.on_connect(0.0);
+    const NOW: f64 = 1.0;
     let mut lim = DraughtLimiter::new(LimiterConfig {
         limit_n,
         ..LimiterConfig::default()
@@ -52,7 +55,7 @@ fn closed_loop(limit_n: f64, duration_s: f64) -> (Vec<(f64, f64, f64)>, super::C
             TwinEvent::Plc(s) => s.time_s,
             _ => 0.0,
         };
-        let (frames, fallbacks) = core.on_event(&e);
+        let (frames, fallbacks) = core.on_event(&e, NOW);
         assert!(
             fallbacks.is_empty(),
             "the loop answers every cycle: no fallback"
@@ -65,11 +68,14 @@ fn closed_loop(limit_n: f64, duration_s: f64) -> (Vec<(f64, f64, f64)>, super::C
                 .on_status(&data)
                 .expect("the twin's status frames are valid");
             trace.push((t, s.draught_n, lim.last_command_hz));
-            match core.on_frame(RxFrame::Data {
-                id: msgs::can::VIBRATION_COMMAND.id,
-                extended: true,
-                data: &cmd,
-            }) {
+            match core.on_frame(
+                RxFrame::Data {
+                    id: msgs::can::VIBRATION_COMMAND.id,
+                    extended: true,
+                    data: &cmd,
+                },
+                NOW,
+            ) {
                 // The runtime may already have reached its end time.
                 RxOutcome::Setpoint(req) => {
                     let _ = commands.send(req);

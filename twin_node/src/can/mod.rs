@@ -24,7 +24,8 @@
 //!   receive buffer; a second socket sees everything else (unknown ids, error and remote
 //!   frames, other nodes' frames) for counting, and sends the status frames.
 //! - **Stale command**: once a command stream has been heard, no valid frame of it within
-//!   [`CoreConfig::command_timeout_s`] (300 ms = 3 cycles) of *simulated* time makes the
+//!   the command timeout (`--can-timeout SECONDS`, [`CoreConfig::command_timeout_s`];
+//!   default 300 ms = 3 cycles; at least one PLC cycle) of *simulated* time makes the
 //!   bridge apply the safe fallback with [`Source::Fallback`]: vibration off (0 Hz) for the
 //!   vibration stream, speed 0 km/h for the speed stream (the tractor slows through its
 //!   actuator lag, a ramp, not a jump). It logs a warning, counts `stale_fallbacks`, raises
@@ -34,8 +35,25 @@
 //! - **Bus loss**: a missing interface, an interface that is down, or a socket error is
 //!   logged once with the fix, counted (`bus_lost`), status frames are dropped
 //!   (`tx_dropped`) and the bridge retries every second until the interface is back.
+//! - **Address claim** (ISO 11783-5, [`address_claim`]): the twin's harvester ECU claims its
+//!   source address (`--can-address`, default 0x80) with its 64-bit NAME (`--can-name`,
+//!   default [`address_claim::default_name`]: industry group 2, root harvesters,
+//!   self-configurable, placeholder manufacturer code 0) on every (re)connection, holds all
+//!   other frames back for 250 ms of wall time, answers Requests for Address Claimed, and on
+//!   a contest keeps its address (lower NAME) or moves to the next free dynamic address
+//!   (128–247), or sends Cannot Claim and stops sending when it cannot move. HarvesterStatus
+//!   and HarvesterSetpoints go out from the claimed address; the ISO 11783-7 frames keep the
+//!   tractor-ECU role's 0xF0 (not claimed: on a real bus the tractor claims it), but are held
+//!   back with the rest. Claim state, address and NAME are in the counters (`/diagnostics`).
+//! - **Recording** (`--record DIR` with `--can`): every frame written and every frame read
+//!   (valid or not, both sockets) goes to the recorder as a [`RecordedFrame`], which writes
+//!   it to `<ns>/can/frames` (`can_msgs/msg/Frame`, `header.frame_id` = `rx` or `tx`),
+//!   stamped with the simulated time the bridge had reached when it read or wrote the frame
+//!   (the latest Clock or PLC event: at most one clock period, 10 ms, behind; status frames
+//!   exactly at their PLC cycle).
 
 // The PLC logic example (the `plc_controller` binary includes the same file).
+pub mod address_claim;
 #[cfg(test)]
 mod closed_loop_tests;
 #[cfg(test)]
@@ -43,7 +61,9 @@ pub mod controller;
 mod core;
 mod stats;
 
-pub use self::core::{BridgeCore, CoreConfig, RxFrame, RxOutcome};
+pub use self::core::{
+    check_command_timeout, BridgeCore, CoreConfig, RxFrame, RxOutcome, TRACTOR_ROLE_ADDRESS,
+};
 pub use self::stats::{CanDiagnostics, CanStats};
 
 use crate::runtime::{SetpointRequest, Source, TwinEvent};
@@ -64,6 +84,8 @@ pub struct BridgeConfig {
     pub core: CoreConfig,
     /// Wait between reconnection attempts.
     pub retry: Duration,
+    /// Where every frame written or read goes (the recorder), if anywhere.
+    pub record: Option<Sender<RecordedFrame>>,
 }
 
 impl BridgeConfig {
@@ -73,6 +95,71 @@ impl BridgeConfig {
             interface: interface.to_string(),
             core: CoreConfig::default(),
             retry: Duration::from_secs(1),
+            record: None,
+        }
+    }
+}
+
+/// Which way a recorded frame went.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Direction {
+    /// Read from the bus.
+    Rx,
+    /// Written by the twin.
+    Tx,
+}
+
+impl Direction {
+    /// `rx` or `tx` (the `header.frame_id` of the recorded frame).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Direction::Rx => "rx",
+            Direction::Tx => "tx",
+        }
+    }
+}
+
+/// A frame the bridge wrote or read, for the recorder.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RecordedFrame {
+    /// Simulated time the bridge had reached when it read or wrote the frame, s.
+    pub time_s: f64,
+    /// Read or written.
+    pub direction: Direction,
+    /// Identifier without flags (error class bits for error frames).
+    pub id: u32,
+    /// 29-bit identifier.
+    pub extended: bool,
+    /// Remote frame.
+    pub rtr: bool,
+    /// Error frame.
+    pub error: bool,
+    /// Data length code.
+    pub dlc: u8,
+    /// Payload, zero-padded.
+    pub data: [u8; 8],
+}
+
+impl RecordedFrame {
+    fn new(time_s: f64, direction: Direction, f: &CanFrame) -> Self {
+        let mut data = [0u8; 8];
+        let payload = f.data();
+        let n = payload.len().min(8);
+        data[..n].copy_from_slice(&payload[..n]);
+        let (id, extended, rtr, error) = match f {
+            CanFrame::Data(d) => (d.raw_id(), d.is_extended(), false, false),
+            CanFrame::Remote(r) => (r.raw_id(), r.is_extended(), true, false),
+            CanFrame::Error(e) => (e.id_word() & 0x1FFF_FFFF, false, false, true),
+        };
+        Self {
+            time_s,
+            direction,
+            id,
+            extended,
+            rtr,
+            error,
+            dlc: f.dlc().min(8) as u8,
+            data,
         }
     }
 }
@@ -94,6 +181,8 @@ impl CanBridge {
     ) -> std::io::Result<Self> {
         let stats = Arc::new(CanStats::default());
         let s2 = stats.clone();
+        // Built here so that NAME, address and timeout are in the counters at once.
+        let core = BridgeCore::new(config.core, stats.clone());
         let interface = config.interface.clone();
         let thread = std::thread::Builder::new()
             .name("can-bridge".into())
@@ -108,7 +197,7 @@ impl CanBridge {
                         return;
                     }
                 };
-                rt.block_on(run(config, events, commands, s2));
+                rt.block_on(run(config, core, events, commands, s2));
             })?;
         Ok(Self {
             stats,
@@ -224,13 +313,49 @@ struct State {
     core: BridgeCore,
     stats: Arc<CanStats>,
     commands: Sender<SetpointRequest>,
+    record: Option<Sender<RecordedFrame>>,
+    /// Origin of the wall clock of the address claim.
+    t0: Instant,
     /// Read times of CAN setpoints on their way to the runtime (it handles them in order).
     pending: VecDeque<Instant>,
     window: (Instant, u64),
 }
 
 impl State {
-    fn frame(&mut self, f: &CanFrame, from_command_socket: bool) {
+    fn now_s(&self) -> f64 {
+        self.t0.elapsed().as_secs_f64()
+    }
+
+    fn record(&mut self, direction: Direction, f: &CanFrame) {
+        if let Some(tx) = &self.record {
+            if tx
+                .send(RecordedFrame::new(self.core.sim_time_s(), direction, f))
+                .is_err()
+            {
+                // The recorder has finished (or failed): stop offering frames.
+                self.record = None;
+            }
+        }
+    }
+
+    /// Writes one frame from the monitor socket, counting and recording it.
+    fn send(&mut self, socks: Option<&Sockets>, id: u32, data: &[u8]) {
+        let frame = ExtendedId::new(id).and_then(|i| CanFrame::new(i, data));
+        // Never block the loop on a full queue (bus off): drop and count instead.
+        let sent = match (socks, &frame) {
+            (Some(s), Some(f)) => s.monitor.try_write_frame(*f).is_ok(),
+            _ => false,
+        };
+        match (sent, frame) {
+            (true, Some(f)) => {
+                CanStats::inc(&self.stats.tx_frames);
+                self.record(Direction::Tx, &f);
+            }
+            _ => CanStats::inc(&self.stats.tx_dropped),
+        }
+    }
+
+    fn frame(&mut self, f: &CanFrame, from_command_socket: bool, socks: &Sockets) {
         // The monitor socket also sees the command frames; the command socket counts them.
         if !from_command_socket {
             if let CanFrame::Data(d) = f {
@@ -239,9 +364,19 @@ impl State {
                 }
             }
         }
-        if let RxOutcome::Setpoint(req) = self.core.on_frame(rx_frame(f)) {
-            self.pending.push_back(Instant::now());
-            let _ = self.commands.send(req);
+        self.record(Direction::Rx, f);
+        let now = self.now_s();
+        match self.core.on_frame(rx_frame(f), now) {
+            RxOutcome::Setpoint(req) => {
+                self.pending.push_back(Instant::now());
+                let _ = self.commands.send(req);
+            }
+            RxOutcome::Network(replies) => {
+                for (id, data) in replies {
+                    self.send(Some(socks), id, &data);
+                }
+            }
+            _ => {}
         }
         // Peak frames per second over one-second windows.
         let now = Instant::now();
@@ -261,31 +396,29 @@ impl State {
                 }
             }
         }
-        let (frames, fallbacks) = self.core.on_event(&e);
+        let now = self.now_s();
+        let (frames, fallbacks) = self.core.on_event(&e, now);
         for r in fallbacks {
             let _ = self.commands.send(r);
         }
         for (id, data) in frames {
-            let sent = socks.and_then(|s| {
-                let f = CanFrame::new(ExtendedId::new(id)?, &data)?;
-                // Never block the loop on a full queue (bus off): drop and count instead.
-                s.monitor.try_write_frame(f).ok()
-            });
-            match sent {
-                Some(()) => CanStats::inc(&self.stats.tx_frames),
-                None => CanStats::inc(&self.stats.tx_dropped),
-            }
+            self.send(socks, id, &data);
         }
         !matches!(e, TwinEvent::Stopped(_))
     }
 }
 
 /// Reads every frame already queued (batching the wake-ups under floods).
-fn drain(sock: &CanSocket, first: CanFrame, st: &mut State, command: bool) {
-    st.frame(&first, command);
+fn drain(socks: &Sockets, first: CanFrame, st: &mut State, command: bool) {
+    let sock = if command {
+        &socks.commands
+    } else {
+        &socks.monitor
+    };
+    st.frame(&first, command, socks);
     for _ in 0..1024 {
         match sock.try_read_frame() {
-            Ok(f) => st.frame(&f, command),
+            Ok(f) => st.frame(&f, command, socks),
             Err(_) => break,
         }
     }
@@ -293,6 +426,7 @@ fn drain(sock: &CanSocket, first: CanFrame, st: &mut State, command: bool) {
 
 async fn run(
     config: BridgeConfig,
+    core: BridgeCore,
     events: Receiver<TwinEvent>,
     commands: Sender<SetpointRequest>,
     stats: Arc<CanStats>,
@@ -311,9 +445,11 @@ async fn run(
         })
         .ok();
     let mut st = State {
-        core: BridgeCore::new(config.core, stats.clone()),
+        core,
         stats: stats.clone(),
         commands,
+        record: config.record.clone(),
+        t0: Instant::now(),
         pending: VecDeque::new(),
         window: (Instant::now(), 0),
     };
@@ -329,11 +465,11 @@ async fn run(
                 None => break,
             },
             r = async { socks.as_ref().expect("guarded").commands.read_frame().await }, if connected => match r {
-                Ok(f) => drain(&socks.as_ref().expect("guarded").commands, f, &mut st, true),
+                Ok(f) => drain(socks.as_ref().expect("guarded"), f, &mut st, true),
                 Err(e) => lost = Some(format!("reading: {e}")),
             },
             r = async { socks.as_ref().expect("guarded").monitor.read_frame().await }, if connected => match r {
-                Ok(f) => drain(&socks.as_ref().expect("guarded").monitor, f, &mut st, false),
+                Ok(f) => drain(socks.as_ref().expect("guarded"), f, &mut st, false),
                 Err(e) => lost = Some(format!("reading: {e}")),
             },
             _ = check.tick() => {
@@ -351,6 +487,9 @@ async fn run(
                             stats.connected.store(true, Relaxed);
                             CanStats::inc(&stats.connects);
                             last_error = None;
+                            // Address Claimed first; status frames after the hold-off.
+                            let (id, data) = st.core.on_connect(st.now_s());
+                            st.send(Some(&s), id, &data);
                             socks = Some(s);
                         }
                         Err(e) => {
@@ -368,6 +507,7 @@ async fn run(
             tracing::error!("CAN bus {iface} lost ({why}); reconnecting when it is back");
             stats.connected.store(false, Relaxed);
             CanStats::inc(&stats.bus_lost);
+            st.core.on_disconnect();
             socks = None;
             last_error = None;
         }

@@ -1,7 +1,8 @@
 //! Counters of the CAN bridge, shared with the runtime's diagnostics (and so `/diagnostics`).
 
+use super::address_claim::ClaimState;
 use serde::Serialize;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering::Relaxed};
 
 macro_rules! counters {
     ($( $(#[$doc:meta])* $name:ident ),* $(,)?) => {
@@ -15,6 +16,14 @@ macro_rules! counters {
             pub vibration_fallback: AtomicBool,
             /// The speed-command fallback is active.
             pub speed_fallback: AtomicBool,
+            /// The twin's current source address (claimed, being claimed, or last lost).
+            pub source_address: AtomicU8,
+            /// [`ClaimState::code`] of the address claim.
+            pub address_state: AtomicU8,
+            /// The twin's NAME.
+            pub name: AtomicU64,
+            /// `f64::to_bits` of the command timeout, s of simulated time.
+            pub command_timeout_bits: AtomicU64,
         }
 
         /// A snapshot of [`CanStats`] (what diagnostics carry).
@@ -28,6 +37,14 @@ macro_rules! counters {
             pub vibration_fallback: bool,
             /// The speed-command fallback is active.
             pub speed_fallback: bool,
+            /// The twin's source address (claimed, being claimed, or last lost).
+            pub source_address: u8,
+            /// Address claim: `idle`, `claiming`, `claimed` or `cannot_claim` (sending nothing).
+            pub address_state: String,
+            /// The twin's 64-bit NAME, hex.
+            pub name: String,
+            /// A command stream falls back after this much simulated time without a frame, s.
+            pub command_timeout_s: f64,
             $( $(#[$doc])* pub $name: u64, )*
         }
 
@@ -39,6 +56,12 @@ macro_rules! counters {
                     connected: self.connected.load(Relaxed),
                     vibration_fallback: self.vibration_fallback.load(Relaxed),
                     speed_fallback: self.speed_fallback.load(Relaxed),
+                    source_address: self.source_address.load(Relaxed),
+                    address_state: ClaimState::from_code(self.address_state.load(Relaxed))
+                        .as_str()
+                        .to_string(),
+                    name: format!("0x{:016X}", self.name.load(Relaxed)),
+                    command_timeout_s: f64::from_bits(self.command_timeout_bits.load(Relaxed)),
                     $( $name: self.$name.load(Relaxed), )*
                 }
             }
@@ -54,6 +77,10 @@ macro_rules! counters {
                     ("connected".into(), self.connected.to_string()),
                     ("vibration_fallback".into(), self.vibration_fallback.to_string()),
                     ("speed_fallback".into(), self.speed_fallback.to_string()),
+                    ("source_address".into(), format!("0x{:02X}", self.source_address)),
+                    ("address_state".into(), self.address_state.clone()),
+                    ("name".into(), self.name.clone()),
+                    ("command_timeout_s".into(), self.command_timeout_s.to_string()),
                     $( (stringify!($name).into(), self.$name.to_string()), )*
                 ]
             }
@@ -90,6 +117,18 @@ counters! {
     stale_fallbacks,
     /// Frames written.
     tx_frames,
+    /// Status frames held back: the address claim's 250 ms hold-off, or no address held.
+    tx_held,
+    /// Address Claimed (and Cannot Claim) frames sent.
+    claims_sent,
+    /// Address Claimed frames of other nodes for the twin's address (won or lost).
+    address_contests,
+    /// Moves to another address after losing a contest.
+    address_changes,
+    /// Times the twin lost its address for good and sent Cannot Claim (it then sends nothing).
+    cannot_claim,
+    /// Requests for Address Claimed answered.
+    claim_requests,
     /// Frames that could not be written (bus down, queue full).
     tx_dropped,
     /// Times the bus was lost (interface missing, down, or a socket error).

@@ -201,14 +201,23 @@ impl DiagState {
         }
     }
 
-    /// The CAN bridge's counters (bad traffic by kind, fallbacks, connection); WARN while the
-    /// bus is down or a stale command has put a setpoint into its fallback.
+    /// The CAN bridge's counters (bad traffic by kind, fallbacks, connection, address claim);
+    /// WARN while the bus is down or a stale command has put a setpoint into its fallback,
+    /// ERROR when the twin lost its address and sends nothing.
     fn can_status(&self, c: &crate::can::CanDiagnostics, hw: &str) -> DiagnosticStatus {
         let fallback = c.vibration_fallback || c.speed_fallback;
         let (level, message) = if !c.connected {
             (
                 DiagnosticStatus::WARN,
                 format!("{}: bus down, reconnecting", c.interface),
+            )
+        } else if c.address_state == "cannot_claim" {
+            (
+                DiagnosticStatus::ERROR,
+                format!(
+                    "{}: address 0x{:02X} lost (Cannot Claim): sending nothing; give the twin a free --can-address",
+                    c.interface, c.source_address
+                ),
             )
         } else if fallback {
             (
@@ -313,6 +322,37 @@ mod tests {
         s.malformed("plc/cmd/speed", "truncated");
         assert_eq!(s.report().status[1].level, DiagnosticStatus::WARN);
         assert_eq!(s.malformed_count(), 1);
+    }
+
+    #[test]
+    fn can_bridge_status_is_an_error_when_the_address_is_lost() {
+        let mut s = state();
+        let can = crate::can::CanDiagnostics {
+            interface: "vcan0".into(),
+            connected: true,
+            address_state: "cannot_claim".into(),
+            source_address: 0x80,
+            ..Default::default()
+        };
+        s.runtime(
+            RuntimeDiagnostics {
+                can: Some(can),
+                ..Default::default()
+            },
+            false,
+        );
+        let a = s.report();
+        let st = a
+            .status
+            .iter()
+            .find(|x| x.name.ends_with("can bridge"))
+            .unwrap();
+        assert_eq!(st.level, DiagnosticStatus::ERROR);
+        assert!(st.message.contains("0x80") && st.message.contains("--can-address"));
+        assert!(st
+            .values
+            .iter()
+            .any(|kv| kv.key == "address_state" && kv.value == "cannot_claim"));
     }
 
     #[test]
