@@ -1,6 +1,8 @@
 //! Integration tests across crates live in `tests/`; this library holds what they share.
 
 use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
 
 /// The workspace root.
 pub fn workspace() -> PathBuf {
@@ -39,4 +41,73 @@ pub fn binary(env: &str, name: &str) -> PathBuf {
 /// The `twin` binary (`TWIN_BIN`).
 pub fn twin_bin() -> PathBuf {
     binary("TWIN_BIN", "twin")
+}
+
+/// A network namespace made by `scripts/netns.sh` (loopback up, multicast routed on it) that
+/// exists for the guard's lifetime: deleted on drop, also when a test panics. Every process
+/// with a DDS participant runs in one (DEVELOPERS.md, Network rule).
+pub struct Netns(pub String);
+
+impl Netns {
+    /// Creates `twin-TAG-PID`; panics with the reason when it cannot (root and `ip` needed).
+    pub fn new(tag: &str) -> Netns {
+        let name = format!("twin-{tag}-{}", std::process::id());
+        let st = Command::new(workspace().join("scripts/netns.sh"))
+            .args(["create", &name])
+            .status()
+            .expect("running scripts/netns.sh (needs bash and ip)");
+        assert!(
+            st.success(),
+            "creating network namespace {name} (root needed)"
+        );
+        Netns(name)
+    }
+
+    /// `program` inside the namespace (`ip netns exec` execs it: the child's PID is its own).
+    pub fn command(&self, program: &Path) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.0]).arg(program);
+        c
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        let _ = Command::new(workspace().join("scripts/netns.sh"))
+            .args(["delete", &self.0])
+            .status();
+    }
+}
+
+/// A child process killed (by its PID) if the test ends before it does.
+pub struct Guard(pub Child);
+
+impl Guard {
+    /// Waits up to `limit` for the child to exit.
+    pub fn wait_for(&mut self, limit: Duration) -> Option<std::process::ExitStatus> {
+        let t0 = Instant::now();
+        while t0.elapsed() < limit {
+            if let Ok(Some(s)) = self.0.try_wait() {
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
+    }
+
+    /// Sends a signal (`-INT`, `-TERM`, ...) to the child's PID.
+    pub fn signal(&self, sig: &str) {
+        let _ = Command::new("kill")
+            .args([sig, &self.0.id().to_string()])
+            .status();
+    }
+}
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
 }

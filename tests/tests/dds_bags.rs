@@ -21,87 +21,28 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use integration_tests::{twin_bin, workspace};
+use integration_tests::{twin_bin, workspace, Guard, Netns};
 
 const STATUS: &str = "/harvester/plc/status";
 const WRENCH: &str = "/harvester/tool/wrench";
 const CYCLONE_LO: &str = r#"<CycloneDDS><Domain><General><Interfaces><NetworkInterface name="lo"/></Interfaces></General></Domain></CycloneDDS>"#;
 
-/// A network namespace that exists for the guard's lifetime (deleted on drop, also when a
-/// test panics).
-struct Netns(String);
-
-impl Netns {
-    fn new(tag: &str) -> Netns {
-        let name = format!("twin-{tag}-{}", std::process::id());
-        let st = Command::new(workspace().join("scripts/netns.sh"))
-            .args(["create", &name])
-            .status()
-            .expect("running scripts/netns.sh (needs bash and ip)");
-        assert!(
-            st.success(),
-            "creating network namespace {name} (root needed)"
-        );
-        Netns(name)
-    }
-
-    /// `program` inside the namespace (`ip netns exec` execs it: the child's PID is its own).
-    fn command(&self, program: &Path) -> Command {
-        let mut c = Command::new("ip");
-        c.args(["netns", "exec", &self.0]).arg(program);
-        c.env("ROS_DOMAIN_ID", "0")
-            .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
-            .env("CYCLONEDDS_URI", CYCLONE_LO);
-        c
-    }
-
-    /// `twin ARGS` inside the namespace.
-    fn twin(&self, args: &[&str]) -> Command {
-        let mut c = self.command(&twin_bin());
-        c.current_dir(workspace())
-            .args(["--log", "info,rustdds=error,ros2_client=error"])
-            .args(args);
-        c
-    }
+/// `program` inside the namespace, with the ROS environment of a localhost-only peer.
+fn dds_command(ns: &Netns, program: &Path) -> Command {
+    let mut c = ns.command(program);
+    c.env("ROS_DOMAIN_ID", "0")
+        .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        .env("CYCLONEDDS_URI", CYCLONE_LO);
+    c
 }
 
-impl Drop for Netns {
-    fn drop(&mut self) {
-        let _ = Command::new(workspace().join("scripts/netns.sh"))
-            .args(["delete", &self.0])
-            .status();
-    }
-}
-
-/// A child killed (by its PID) if the test ends before it does.
-struct Guard(Child);
-
-impl Guard {
-    fn wait_for(&mut self, limit: Duration) -> Option<std::process::ExitStatus> {
-        let t0 = Instant::now();
-        while t0.elapsed() < limit {
-            if let Ok(Some(s)) = self.0.try_wait() {
-                return Some(s);
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        None
-    }
-
-    fn signal(&self, sig: &str) {
-        let _ = Command::new("kill")
-            .args([sig, &self.0.id().to_string()])
-            .status();
-    }
-}
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            let _ = self.0.kill();
-            let _ = self.0.wait();
-        }
-    }
+/// `twin ARGS` inside the namespace.
+fn twin_in(ns: &Netns, args: &[&str]) -> Command {
+    let mut c = dds_command(ns, &twin_bin());
+    c.current_dir(workspace())
+        .args(["--log", "info,rustdds=error,ros2_client=error"])
+        .args(args);
+    c
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -222,7 +163,7 @@ fn replay_with_peer(
     let ready = dir.join(format!("{tag}.ready"));
     let out = dir.join(format!("{tag}.json"));
     let mut peer = Guard(
-        ns.command(Path::new("python3"))
+        dds_command(ns, Path::new("python3"))
             .arg(workspace().join("tests/python/ros/replay_peer.py"))
             .args(["--idle", "1.5", "--timeout", "40"])
             .arg("--ready")
@@ -245,7 +186,7 @@ fn replay_with_peer(
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    let mut replay = ns.twin(&["replay"]);
+    let mut replay = twin_in(ns, &["replay"]);
     replay.arg(bag).args(args);
     let o = replay.output().expect("running twin replay");
     let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
@@ -428,7 +369,7 @@ fn dds_record_of_a_live_twin_gives_a_bag_every_reader_reads() {
     let out = dir.join("recorded");
     let ns = Netns::new("record");
     let mut twin = Guard(
-        ns.twin(&["run", "--time-scale", "max", "--quiet"])
+        twin_in(&ns, &["run", "--time-scale", "max", "--quiet"])
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
@@ -440,7 +381,7 @@ fn dds_record_of_a_live_twin_gives_a_bag_every_reader_reads() {
         Duration::from_secs(60),
     );
     let mut rec = Guard(
-        ns.twin(&["record"])
+        twin_in(&ns, &["record"])
             .arg(&out)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -561,7 +502,7 @@ fn dds_record_of_a_live_twin_gives_a_bag_every_reader_reads() {
 
 /// Runs `twin ARGS` in `ns`, expecting a clear failure; returns stderr.
 fn fails(ns: &Netns, args: &[&str]) -> String {
-    let o = ns.twin(args).output().expect("running twin");
+    let o = twin_in(ns, args).output().expect("running twin");
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
     assert!(
         !o.status.success(),

@@ -11,7 +11,7 @@
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -28,66 +28,7 @@ fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-use integration_tests::twin_bin;
-
-/// A network namespace that exists for the guard's lifetime (deleted on drop, also when a
-/// test panics).
-struct Netns(String);
-
-impl Netns {
-    fn new(tag: &str) -> Netns {
-        let name = format!("twin-{tag}-{}", std::process::id());
-        let st = Command::new(workspace().join("scripts/netns.sh"))
-            .args(["create", &name])
-            .status()
-            .expect("running scripts/netns.sh (needs bash and ip)");
-        assert!(
-            st.success(),
-            "creating network namespace {name} (root needed)"
-        );
-        Netns(name)
-    }
-
-    fn command(&self, program: &Path) -> Command {
-        let mut c = Command::new("ip");
-        // `ip netns exec` execs the program: the child's PID is the program's.
-        c.args(["netns", "exec", &self.0]).arg(program);
-        c
-    }
-}
-
-impl Drop for Netns {
-    fn drop(&mut self) {
-        let _ = Command::new(workspace().join("scripts/netns.sh"))
-            .args(["delete", &self.0])
-            .status();
-    }
-}
-
-/// A child killed (by its PID) if the test ends before it does.
-struct Guard(Child);
-
-impl Guard {
-    fn wait_for(&mut self, limit: Duration) -> Option<std::process::ExitStatus> {
-        let t0 = Instant::now();
-        while t0.elapsed() < limit {
-            if let Ok(Some(s)) = self.0.try_wait() {
-                return Some(s);
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        None
-    }
-}
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            let _ = self.0.kill();
-            let _ = self.0.wait();
-        }
-    }
-}
+use integration_tests::{twin_bin, Guard, Netns};
 
 /// What one run of the scenario produced.
 struct Run {
