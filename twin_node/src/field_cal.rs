@@ -425,7 +425,11 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
         s_cal
     )?;
     writeln!(md, "- Objective: A from the shape of the response (level removed), then s from the level at that A (`twin_node/src/field_cal.rs`)")?;
-    writeln!(md, "- Shape error at the optimum (RMS of ln(F_twin/F_field) about its mean): **{:.1} %**", shape_error(&em, a_cal, s_cal, &pts) * 100.0)?;
+    writeln!(
+        md,
+        "- Shape error at the optimum (RMS of ln(F_twin/F_field) about its mean): **{:.1} %**",
+        shape_error(&em, a_cal, s_cal, &pts) * 100.0
+    )?;
     writeln!(md, "- Mean relative error over the {} training points (emulator): **{:.1} %** (target ≤ 5 %)\n", pts.len(), train * 100.0)?;
     let edge = |x: f64, r: (f64, f64)| (x - r.0).abs() < 1e-9 * r.1 || (x - r.1).abs() < 1e-9 * r.1;
     if train > 0.05 {
