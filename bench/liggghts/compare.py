@@ -246,9 +246,10 @@ def main():
     if not dem:
         raise SystemExit("no JSON records in %s" % a.dem_json)
 
-    # scaling runs of `twin bench --scaling` carry "replicate" != [1, 1]: listed apart
-    base = [r for r in dem if "particle_steps_per_s" in r and r.get("replicate") in (None, [1, 1])]
-    scal = [r for r in dem if "particle_steps_per_s" in r and r.get("replicate") not in (None, [1, 1])]
+    # scaling runs of `twin bench --scaling` carry "replicate" (the 20,000-particle one [1, 1]
+    # too): listed apart
+    base = [r for r in dem if "particle_steps_per_s" in r and r.get("replicate") is None]
+    scal = [r for r in dem if "particle_steps_per_s" in r and r.get("replicate") is not None]
 
     print("\ndem_core vs LIGGGHTS, particle-steps/s (threads == MPI ranks); ratio = dem_core/LIGGGHTS")
     print("%-4s %-6s %7s %11s %12s %7s %7s %9s %9s %11s %11s" % (
@@ -283,12 +284,15 @@ def main():
           " lig_rss: peak RSS of the 1-rank LIGGGHTS process incl. MPI runtime, per particle."
           " *: no clean LIGGGHTS run)")
     if scal:
-        print("\ndem_core scaling runs (replicated bed)")
+        print("\ndem_core scaling runs (replicated bed; cost = ns per particle-step relative to the"
+              " smallest run)")
         for r in scal:
-            print("  %s %s threads %s replicate %s: N %s, %.3e particle-steps/s, %s ns/particle-step"
+            print("  %s %s threads %s replicate %s: N %s, %.3e particle-steps/s, %s ns/particle-step,"
+                  " cost %s"
                   % (r.get("case"), r.get("rolling"), r.get("threads"), r.get("replicate"),
                      r.get("particles"), r["particle_steps_per_s"],
-                     fmt(r.get("ns_per_particle_step"), "%.1f")))
+                     fmt(r.get("ns_per_particle_step"), "%.1f"),
+                     fmt(r.get("cost_vs_smallest"), "%.3fx")))
 
     # case-B force statistics: identical on every case-B line of one rolling model
     frec = {}

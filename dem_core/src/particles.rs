@@ -97,21 +97,42 @@ impl Particles {
 
     /// Reorders every array so that new index k holds old index `order[k]`.
     pub(crate) fn permute(&mut self, order: &[u32]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
+            use rayon::prelude::*;
             let old = std::mem::take(v);
-            v.extend(order.iter().map(|&k| old[k as usize]));
+            order
+                .par_iter()
+                .with_min_len(4096)
+                .map(|&k| old[k as usize])
+                .collect_into_vec(v);
         }
-        apply(&mut self.id, order);
-        apply(&mut self.pos, order);
-        apply(&mut self.vel, order);
-        apply(&mut self.omega, order);
-        apply(&mut self.force, order);
-        apply(&mut self.torque, order);
-        apply(&mut self.radius, order);
-        apply(&mut self.mass, order);
-        apply(&mut self.inv_mass, order);
-        apply(&mut self.inv_inertia, order);
-        apply(&mut self.material, order);
+        let Particles {
+            id,
+            pos,
+            vel,
+            omega,
+            force,
+            torque,
+            radius,
+            mass,
+            inv_mass,
+            inv_inertia,
+            material,
+        } = self;
+        // The arrays are independent: reorder them side by side.
+        rayon::scope(|s| {
+            s.spawn(|_| apply(id, order));
+            s.spawn(|_| apply(pos, order));
+            s.spawn(|_| apply(vel, order));
+            s.spawn(|_| apply(omega, order));
+            s.spawn(|_| apply(force, order));
+            s.spawn(|_| apply(torque, order));
+            s.spawn(|_| apply(radius, order));
+            s.spawn(|_| apply(mass, order));
+            s.spawn(|_| apply(inv_mass, order));
+            s.spawn(|_| apply(inv_inertia, order));
+            s.spawn(|_| apply(material, order));
+        });
     }
 
     /// Smallest radius (∞ when empty).

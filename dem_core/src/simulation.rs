@@ -2,14 +2,28 @@
 //!
 //! # Determinism
 //! Results are bit-for-bit identical for any number of rayon threads, given the same input.
-//! Every parallel loop writes to its own slot (a pair's output buffer, a particle's force),
+//! Every parallel loop writes to its own slot (a pair's partner share, a particle's force),
 //! and every sum over contacts runs sequentially in an order fixed by the particle order and
 //! the pair list, never by thread scheduling. Only order-independent reductions (maximum,
 //! integer counts) are reduced across threads. Changing the input order, the skin, or the
 //! build (compiler, CPU with other FMA behaviour) may change the last bits.
+//!
+//! # Step layout (for speed)
+//! A step is three parallel passes: the half kick and drift; the pair and wall contacts side
+//! by side; the per-particle sums with the closing half kick, next to the walls' loads. The
+//! pair pass runs the contact law resolved once per step to concrete parts
+//! (`ContactLaw::dispatch`), and for the Hertz–Mindlin laws of the benchmark two contacts
+//! at a time in SIMD lanes (`contact::lanes`, same operations, same bits). Each pair's owner
+//! (its lower index) sums its force in place; the partner's share goes to a slot in the
+//! partner's order, so the sum pass reads it contiguously. Pair histories are stored field
+//! by field and a law streams only the fields it uses.
 
 use crate::bond::{BondKinematics, BondState, ParallelBond};
-use crate::contact::{ContactHistory, ContactKinematics, ContactLaw};
+use crate::contact::lanes::{Hist2, Kin2, Par2, F2, V2};
+use crate::contact::{
+    ContactHistory, ContactKinematics, ContactLaw, HertzNormal, HistoryColumns, HistorySlice,
+    Kernel, KernelUser, LaneRolling, MindlinTotal, NormalSide, RollingSide, TangentialSide,
+};
 use crate::domain::{Domain, NO_SHIFT};
 use crate::material::{MaterialError, MaterialTable};
 use crate::mesh::MeshContact;
@@ -347,6 +361,7 @@ impl SimulationBuilder {
             candidate_tris: Vec::new(),
             wall_contacts: Vec::new(),
             wall_results: Vec::new(),
+            wall_bufs: Vec::new(),
             ref_pos: Vec::new(),
             grid: None,
             shift_table: std::array::from_fn(|c| self.domain.image_shift(c as u8)),
@@ -373,34 +388,44 @@ impl SimulationBuilder {
     }
 }
 
-/// The partner's share of a pair's force (the owner's is summed in place).
-#[derive(Clone, Copy, Debug, Default)]
-struct PairOut {
-    force_j: Vec3,
-    torque_j: Vec3,
-}
+/// The partner's share of a pair's force and torque (the owner's is summed in place), stored
+/// as f64 bits in the partner's order, so the gather reads each particle's shares
+/// contiguously. Relaxed atomics only because the pair loop writes slots that are not its own
+/// chunk's; every slot has exactly one writer per step, so they compile to plain moves and
+/// the values are the same whatever the thread count.
+type PartnerShare = [AtomicU64; 6];
 
-/// Forgets a contact's history when it ends, counting it if it was too short to resolve.
+/// Forgets pair `k`'s history when its contact ends, counting it if it was too short to
+/// resolve.
 #[inline]
-fn end_contact(h: &mut ContactHistory, short: &AtomicU64) {
-    if h.steps > 0 && h.steps < 10 {
+fn end_contact(h: &mut HistorySlice, k: usize, short: &AtomicU64) {
+    let steps = h.steps(k);
+    if steps > 0 && steps < 10 {
         short.fetch_add(1, Ordering::Relaxed);
     }
-    *h = ContactHistory::default();
+    h.reset(k);
 }
 
-#[derive(Clone, Debug, Default)]
+#[inline(always)]
+fn store_share(slot: &PartnerShare, f: Vec3, t: Vec3) {
+    for (a, v) in slot.iter().zip([f.x, f.y, f.z, t.x, t.y, t.z]) {
+        a.store(v.to_bits(), Ordering::Relaxed);
+    }
+}
+
+#[derive(Debug, Default)]
 struct PairList {
     start: Vec<u32>,
     owner: Vec<u32>,
     j: Vec<u32>,
     shift: Vec<u8>,
-    hist: Vec<ContactHistory>,
-    out: Vec<PairOut>,
-    /// 1 while the pair touches: the gather skips the others without reading their output.
-    active: Vec<u8>,
+    /// Pair histories; `steps > 0` while the pair touches.
+    hist: HistoryColumns,
+    /// Partner-ordered CSR: particle j's shares are `shares[rev_start[j]..rev_start[j + 1]]`,
+    /// in increasing pair index; pair k writes slot `rev_slot[k]`, zero while it does not touch.
     rev_start: Vec<u32>,
-    rev: Vec<u32>,
+    rev_slot: Vec<u32>,
+    shares: Vec<PartnerShare>,
 }
 
 /// Particle–wall candidate found at the last build: the triangles within reach (meshes).
@@ -456,6 +481,9 @@ pub struct Simulation {
     candidate_tris: Vec<u32>,
     wall_contacts: Vec<WallContact>,
     wall_results: Vec<WallContact>,
+    /// Per chunk of wall candidates, its new contacts and mesh hits (kept between steps, so
+    /// no step allocates).
+    wall_bufs: Vec<WallBuf>,
     ref_pos: Vec<Vec3>,
     grid: Option<CellGrid>,
     /// Image shift vectors by image code.
@@ -630,10 +658,10 @@ impl Simulation {
         let mut kept = PairList::default();
         for k in 0..pl.j.len() {
             let (a, b) = (new_index[pl.owner[k] as usize], new_index[pl.j[k] as usize]);
-            if a != GONE && b != GONE && pl.hist[k].steps > 0 {
+            if a != GONE && b != GONE && pl.hist.steps(k) > 0 {
                 kept.owner.push(a);
                 kept.j.push(b);
-                kept.hist.push(pl.hist[k]);
+                kept.hist.push(pl.hist.get(k));
             }
         }
         self.pairs = kept;
@@ -833,22 +861,28 @@ impl Simulation {
         self.particles.permute(&order);
         grid.fill_starts(&sorted_cells);
 
-        // Old live pair histories keyed by (new i, new j), oriented i < j.
-        let mut old: Vec<(u64, ContactHistory)> = Vec::new();
+        // Old live pair histories bucketed by their new lower index (a counting sort, so
+        // no comparison sort of 80-byte records), oriented from it.
         let pl = &self.pairs;
-        for k in 0..pl.j.len() {
-            if pl.hist[k].steps == 0 {
-                continue;
-            }
+        let mut old_start = vec![0u32; n + 1];
+        let live = |k: usize| pl.hist.steps(k) != 0;
+        let lower = |k: usize| {
             let (a, b) = (new_index[pl.owner[k] as usize], new_index[pl.j[k] as usize]);
-            let (key, h) = if a < b {
-                (((a as u64) << 32) | b as u64, pl.hist[k])
-            } else {
-                (((b as u64) << 32) | a as u64, pl.hist[k].swapped())
-            };
-            old.push((key, h));
+            (a.min(b), a.max(b), a > b)
+        };
+        for k in (0..pl.j.len()).filter(|&k| live(k)) {
+            old_start[lower(k).0 as usize + 1] += 1;
         }
-        old.sort_unstable_by_key(|e| e.0);
+        for a in 0..n {
+            old_start[a + 1] += old_start[a];
+        }
+        let mut fill = old_start.clone();
+        let mut old: Vec<(u32, u32, bool)> = vec![(0, 0, false); old_start[n] as usize];
+        for k in (0..pl.j.len()).filter(|&k| live(k)) {
+            let (a, b, swap) = lower(k);
+            old[fill[a as usize] as usize] = (b, k as u32, swap);
+            fill[a as usize] += 1;
+        }
 
         let cand = build_pairs(
             &self.particles,
@@ -863,22 +897,23 @@ impl Simulation {
             let c = (cand.start[i + 1] - cand.start[i]) as usize;
             owner.extend(std::iter::repeat_n(i as u32, c));
         }
-        let hist: Vec<ContactHistory> = if old.is_empty() {
-            vec![ContactHistory::default(); m]
-        } else {
-            owner
-                .par_iter()
-                .zip(cand.j.par_iter())
-                .map(|(&i, &j)| {
-                    let key = ((i as u64) << 32) | j as u64;
-                    match old.binary_search_by_key(&key, |e| e.0) {
-                        Ok(k) => old[k].1,
-                        Err(_) => ContactHistory::default(),
-                    }
-                })
-                .collect()
-        };
-        // Reverse CSR: for each particle, the pairs in which it is the second member.
+        // Where each new pair's history comes from: an old pair (seen from the other side if
+        // flagged), or none.
+        let from: Vec<(u32, bool)> = owner
+            .par_iter()
+            .zip(cand.j.par_iter())
+            .with_min_len(4096)
+            .map(|(&i, &j)| {
+                let bucket =
+                    &old[old_start[i as usize] as usize..old_start[i as usize + 1] as usize];
+                bucket
+                    .iter()
+                    .find(|e| e.0 == j)
+                    .map_or((u32::MAX, false), |&(_, ko, swap)| (ko, swap))
+            })
+            .collect();
+        let hist = pl.hist.gather(&from);
+        // Partner-ordered CSR: for each particle, the pairs in which it is the second member.
         let mut rev_start = vec![0u32; n + 1];
         for &j in &cand.j {
             rev_start[j as usize + 1] += 1;
@@ -887,22 +922,23 @@ impl Simulation {
             rev_start[k + 1] += rev_start[k];
         }
         let mut fill = rev_start.clone();
-        let mut rev = vec![0u32; m];
-        for (k, &j) in cand.j.iter().enumerate() {
-            rev[fill[j as usize] as usize] = k as u32;
+        let mut rev_slot = vec![0u32; m];
+        for (slot, &j) in rev_slot.iter_mut().zip(&cand.j) {
+            *slot = fill[j as usize];
             fill[j as usize] += 1;
         }
-        let active: Vec<u8> = hist.iter().map(|h| u8::from(h.steps > 0)).collect();
+        let mut shares = std::mem::take(&mut self.pairs.shares);
+        shares.clear();
+        shares.resize_with(m, Default::default);
         self.pairs = PairList {
             start: cand.start,
             owner,
             j: cand.j,
             shift: cand.shift,
             hist,
-            out: vec![PairOut::default(); m],
-            active,
             rev_start,
-            rev,
+            rev_slot,
+            shares,
         };
         self.stats.pair_candidates = m;
         for c in &mut self.wall_contacts {
@@ -1024,58 +1060,154 @@ impl Simulation {
 
     /// Forces and torques of the current configuration; with `kick`, also the closing
     /// half-step velocity update (fused into the same pass over the particles).
+    ///
+    /// One parallel region computes the pair and the wall contacts side by side, a second
+    /// one sums each particle's forces (its own pairs, its wall contacts, its partners'
+    /// shares, gravity; in that order) next to the walls' loads.
     fn compute_forces(&mut self, kick: Option<f64>) {
-        self.pair_forces();
-        self.wall_forces();
-        let p = &mut self.particles;
-        for w in &mut self.walls {
-            w.load = WallLoad::default();
+        let law = self.law;
+        let nwall = self.candidates.len().div_ceil(WALL_CHUNK);
+        if self.wall_bufs.len() < nwall {
+            self.wall_bufs.resize_with(nwall, Default::default);
         }
-        for c in &self.wall_contacts {
-            let i = c.particle as usize;
-            p.force[i] += c.force;
-            p.torque[i] += c.torque;
-            let w = &mut self.walls[c.wall as usize];
-            // The wall sees the contact at its own (unshifted) location.
-            let r = c.point - self.shift_table[c.shift as usize] - w.state.origin;
-            w.load.force -= c.force;
-            w.load.torque += r.cross(&(-c.force));
-            w.load.contacts += 1;
+        let Particles {
+            pos,
+            vel,
+            omega,
+            force,
+            torque,
+            radius,
+            mass,
+            material,
+            ..
+        } = &mut self.particles;
+        let pl = &mut self.pairs;
+        let ctx = PairContext {
+            pos,
+            vel,
+            omega,
+            radius,
+            mass,
+            material,
+            mats: &self.materials,
+            shift_table: &self.shift_table,
+            dt: self.dt,
+            short: &self.short_contacts,
+            start: &pl.start,
+            js: &pl.j,
+            shifts: &pl.shift,
+            rev_slot: &pl.rev_slot,
+            shares: &pl.shares,
+        };
+        // The whole range as one job; `split_jobs` cuts it into PAIR_CHUNK pieces in parallel.
+        let all = PairJob {
+            i0: 0,
+            hist: pl.hist.slice_mut(),
+            force: &mut force[..],
+            torque: &mut torque[..],
+        };
+        let wctx = WallContext {
+            pos,
+            vel,
+            omega,
+            radius,
+            mass,
+            material,
+            mats: &self.materials,
+            shift_table: &self.shift_table,
+            dt: self.dt,
+            short: &self.short_contacts,
+            walls: &self.walls,
+            max_gap: self.max_gap,
+            old: &self.wall_contacts,
+            tris: &self.candidate_tris,
+            candidates: &self.candidates,
+        };
+        let bufs = &mut self.wall_bufs[..nwall];
+        let (active, ()) = rayon::join(
+            || law.dispatch(PairLoop { ctx: &ctx, all }),
+            || law.dispatch(WallLoop { ctx: &wctx, bufs }),
+        );
+        self.stats.pair_contacts = active;
+        let mut results = std::mem::take(&mut self.wall_results);
+        results.clear();
+        for b in &self.wall_bufs[..nwall] {
+            results.extend_from_slice(&b.out);
         }
+        self.wall_results = std::mem::replace(&mut self.wall_contacts, results);
         self.stats.wall_contacts = self.wall_contacts.len();
-        self.bond_forces();
+
+        // Bonds add to particles in bond order, after the wall contacts: apply both here.
+        let with_bonds = !self.bonds.is_empty();
+        if with_bonds {
+            let p = &mut self.particles;
+            for c in &self.wall_contacts {
+                let i = c.particle as usize;
+                p.force[i] += c.force;
+                p.torque[i] += c.torque;
+            }
+            self.bond_forces();
+        }
+        let wall_contacts: &[WallContact] = if with_bonds { &[] } else { &self.wall_contacts };
         let p = &mut self.particles;
         let pl = &self.pairs;
         let g = self.gravity;
         let half = kick.unwrap_or(0.0);
-        p.force
-            .par_iter_mut()
-            .zip(p.torque.par_iter_mut())
-            .zip(p.vel.par_iter_mut())
-            .zip(p.omega.par_iter_mut())
-            .zip(p.mass.par_iter())
-            .zip(p.inv_inertia.par_iter())
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, (((((f, t), v), w), m), ii))| {
-                let mut fs = *f;
-                let mut ts = *t;
-                for k in pl.rev_start[i]..pl.rev_start[i + 1] {
-                    let k = pl.rev[k as usize] as usize;
-                    if pl.active[k] != 0 {
-                        let o = &pl.out[k];
-                        fs += o.force_j;
-                        ts += o.torque_j;
+        let (walls, shift_table, all_contacts) =
+            (&mut self.walls, &self.shift_table, &self.wall_contacts);
+        const GATHER: usize = 256;
+        let gather = || {
+            p.force
+                .par_chunks_mut(GATHER)
+                .zip(p.torque.par_chunks_mut(GATHER))
+                .zip(p.vel.par_chunks_mut(GATHER))
+                .zip(p.omega.par_chunks_mut(GATHER))
+                .zip(p.mass.par_chunks(GATHER))
+                .zip(p.inv_inertia.par_chunks(GATHER))
+                .enumerate()
+                .for_each(|(chunk, (((((f, t), v), w), m), ii))| {
+                    let i0 = chunk * GATHER;
+                    let mut wk = wall_contacts.partition_point(|c| (c.particle as usize) < i0);
+                    for l in 0..f.len() {
+                        let i = i0 + l;
+                        let mut fs = f[l];
+                        let mut ts = t[l];
+                        while wk < wall_contacts.len() && wall_contacts[wk].particle as usize == i {
+                            fs += wall_contacts[wk].force;
+                            ts += wall_contacts[wk].torque;
+                            wk += 1;
+                        }
+                        let shares =
+                            &pl.shares[pl.rev_start[i] as usize..pl.rev_start[i + 1] as usize];
+                        for o in shares {
+                            let v = |c: usize| f64::from_bits(o[c].load(Ordering::Relaxed));
+                            fs += Vec3::new(v(0), v(1), v(2));
+                            ts += Vec3::new(v(3), v(4), v(5));
+                        }
+                        fs += g * m[l];
+                        f[l] = fs;
+                        t[l] = ts;
+                        if kick.is_some() {
+                            v[l] += fs * (half / m[l]);
+                            w[l] += ts * (ii[l] * half);
+                        }
                     }
-                }
-                fs += g * *m;
-                *f = fs;
-                *t = ts;
-                if kick.is_some() {
-                    *v += fs * (half / *m);
-                    *w += ts * (ii * half);
-                }
-            });
+                });
+        };
+        let loads = || {
+            for w in walls.iter_mut() {
+                w.load = WallLoad::default();
+            }
+            for c in all_contacts {
+                let w = &mut walls[c.wall as usize];
+                // The wall sees the contact at its own (unshifted) location.
+                let r = c.point - shift_table[c.shift as usize] - w.state.origin;
+                w.load.force -= c.force;
+                w.load.torque += r.cross(&(-c.force));
+                w.load.contacts += 1;
+            }
+        };
+        rayon::join(gather, loads);
     }
 
     /// Parallel bonds, in bond order (sequential: bonds are few next to contacts, and a fixed
@@ -1136,272 +1268,6 @@ impl Simulation {
         (self.bonds.len() - broken, broken)
     }
 
-    /// Pair forces, grouped by the owning (lower-index) particle: its sum is kept locally and
-    /// written to `particles.force`, the partner's share goes to `out` for the gather.
-    fn pair_forces(&mut self) {
-        const CHUNK: usize = 256;
-        let law = self.law;
-        let mats = &self.materials;
-        let dt = self.dt;
-        let short = &self.short_contacts;
-        let shift_table = &self.shift_table;
-        let Particles {
-            pos,
-            vel,
-            omega,
-            force,
-            torque,
-            radius,
-            mass,
-            material,
-            ..
-        } = &mut self.particles;
-        let (pos, vel, omega, radius, mass, material) =
-            (&*pos, &*vel, &*omega, &*radius, &*mass, &*material);
-        let n = pos.len();
-        let pl = &mut self.pairs;
-        let (start, js, shifts) = (&pl.start, &pl.j, &pl.shift);
-        let mut jobs = Vec::with_capacity(n.div_ceil(CHUNK));
-        {
-            let (mut hist, mut out, mut act) =
-                (&mut pl.hist[..], &mut pl.out[..], &mut pl.active[..]);
-            let (mut fo, mut to) = (&mut force[..], &mut torque[..]);
-            let mut i0 = 0;
-            while i0 < n {
-                let i1 = (i0 + CHUNK).min(n);
-                let len = (start[i1] - start[i0]) as usize;
-                let (h, hr) = std::mem::take(&mut hist).split_at_mut(len);
-                let (o, or) = std::mem::take(&mut out).split_at_mut(len);
-                let (a, ar) = std::mem::take(&mut act).split_at_mut(len);
-                let (f, fr) = std::mem::take(&mut fo).split_at_mut(i1 - i0);
-                let (t, tr) = std::mem::take(&mut to).split_at_mut(i1 - i0);
-                (hist, out, act, fo, to) = (hr, or, ar, fr, tr);
-                jobs.push((i0, h, o, a, f, t));
-                i0 = i1;
-            }
-        }
-        let active = jobs
-            .into_par_iter()
-            .map(|(i0, hist, out, act, fo, to)| {
-                let k0 = start[i0] as usize;
-                let mut count = 0usize;
-                for (li, (fi, ti)) in fo.iter_mut().zip(to.iter_mut()).enumerate() {
-                    let i = i0 + li;
-                    let (xi, ri, vi, wi, mi, mati) =
-                        (pos[i], radius[i], vel[i], omega[i], mass[i], material[i]);
-                    let mut fsum = Vec3::zeros();
-                    let mut tsum = Vec3::zeros();
-                    for k in start[i] as usize..start[i + 1] as usize {
-                        let kl = k - k0;
-                        let j = js[k] as usize;
-                        let xj = if shifts[k] == NO_SHIFT {
-                            pos[j]
-                        } else {
-                            pos[j] + shift_table[shifts[k] as usize]
-                        };
-                        let d = xi - xj;
-                        let rj = radius[j];
-                        let dist2 = d.norm_squared();
-                        let rs = ri + rj;
-                        let was = act[kl] != 0;
-                        if dist2 >= rs * rs && !law.acts_at_gap() {
-                            if was {
-                                end_contact(&mut hist[kl], short);
-                                act[kl] = 0;
-                            }
-                            continue;
-                        }
-                        let dist = dist2.sqrt();
-                        let nrm = d * (1.0 / dist);
-                        let overlap = rs - dist;
-                        let pp = mats.pair(mati, material[j]);
-                        let r_eff = ri * rj / rs;
-                        let h = &mut hist[kl];
-                        if !law.is_active(overlap, h, pp, r_eff) {
-                            if was {
-                                end_contact(h, short);
-                                act[kl] = 0;
-                            }
-                            continue;
-                        }
-                        let li_ = ri - 0.5 * overlap;
-                        let lj = rj - 0.5 * overlap;
-                        let wj = omega[j];
-                        let vrel = vi - vel[j] - (wi * li_ + wj * lj).cross(&nrm);
-                        let vn = vrel.dot(&nrm);
-                        let mj = mass[j];
-                        let k_in = ContactKinematics {
-                            normal: nrm,
-                            overlap,
-                            r_eff,
-                            m_eff: mi * mj / (mi + mj),
-                            vn,
-                            vt: vrel - nrm * vn,
-                            omega_rel: wi - wj,
-                        };
-                        let cf = law.evaluate(&k_in, pp, h, dt);
-                        let arm = nrm.cross(&cf.tangential);
-                        let f = nrm * cf.normal + cf.tangential;
-                        fsum += f;
-                        tsum += -arm * li_ + cf.rolling_torque;
-                        out[kl] = PairOut {
-                            force_j: -f,
-                            torque_j: -arm * lj - cf.rolling_torque,
-                        };
-                        act[kl] = 1;
-                        count += 1;
-                    }
-                    *fi = fsum;
-                    *ti = tsum;
-                }
-                count
-            })
-            .sum::<usize>();
-        self.stats.pair_contacts = active;
-    }
-
-    fn wall_forces(&mut self) {
-        let p = &self.particles;
-        let law = self.law;
-        let mats = &self.materials;
-        let dt = self.dt;
-        let shift_table = &self.shift_table;
-        let walls = &self.walls;
-        let max_gap = self.max_gap;
-        let old = &self.wall_contacts;
-        let tris = &self.candidate_tris;
-        let short = &self.short_contacts;
-        let chunks: Vec<Vec<WallContact>> = self
-            .candidates
-            .par_chunks(64)
-            .map(|chunk| {
-                let mut out = Vec::new();
-                let mut mesh_hits: Vec<MeshContact> = Vec::new();
-                for c in chunk {
-                    let i = c.particle as usize;
-                    let w = &walls[c.wall as usize];
-                    let shift = shift_table[c.shift as usize];
-                    let centre = p.pos[i] + shift;
-                    let r = p.radius[i];
-                    mesh_hits.clear();
-                    match &w.shape {
-                        WallShape::Plane { .. } => {
-                            let (pt, nrm) = w.current_plane().expect("plane");
-                            let d = (centre - pt).dot(&nrm);
-                            if d < r + max_gap {
-                                mesh_hits.push(MeshContact {
-                                    point: centre - nrm * d,
-                                    normal: nrm,
-                                    distance: d,
-                                    feature: crate::mesh::Feature::Face(0),
-                                    triangle: 0,
-                                });
-                            }
-                        }
-                        WallShape::Mesh(mesh) => {
-                            let list = &tris[c.tri_start as usize..c.tri_end as usize];
-                            mesh.sphere_contacts(
-                                &w.positions,
-                                centre,
-                                r + max_gap,
-                                list,
-                                &mut mesh_hits,
-                            );
-                        }
-                    }
-                    // Old contacts of this (particle, wall, image), for history matching.
-                    let key = (c.particle, c.wall, c.shift);
-                    let lo = old.partition_point(|o| (o.particle, o.wall, o.shift) < key);
-                    let mut hi = lo;
-                    while hi < old.len() && (old[hi].particle, old[hi].wall, old[hi].shift) == key {
-                        hi += 1;
-                    }
-                    let mut used = [false; 8];
-                    for hit in &mesh_hits {
-                        let overlap = r - hit.distance;
-                        let pp = mats.pair(p.material[i], w.material);
-                        let fresh = ContactHistory::default();
-                        let prior = old[lo..hi]
-                            .iter()
-                            .find(|o| o.normal.dot(&hit.normal) > 0.5)
-                            .map_or(&fresh, |o| &o.hist);
-                        if !law.is_active(overlap, prior, pp, r) {
-                            continue;
-                        }
-                        // Carry the history of the old contact whose normal is closest (within
-                        // 60°): a sphere rolling from a face onto an edge keeps its springs.
-                        let mut best: Option<(usize, f64)> = None;
-                        for (slot, o) in old[lo..hi].iter().enumerate() {
-                            let cos = o.normal.dot(&hit.normal);
-                            if cos > 0.5
-                                && !used.get(slot).copied().unwrap_or(false)
-                                && best.is_none_or(|b| cos > b.1)
-                            {
-                                best = Some((slot, cos));
-                            }
-                        }
-                        let mut h = match best {
-                            Some((slot, _)) => {
-                                if slot < used.len() {
-                                    used[slot] = true;
-                                }
-                                old[lo + slot].hist
-                            }
-                            None => ContactHistory::default(),
-                        };
-                        let n = hit.normal;
-                        let lever = r - overlap;
-                        let wi = p.omega[i];
-                        let vwall = w.state.velocity_at(&(hit.point - shift));
-                        let vrel = p.vel[i] - (wi * lever).cross(&n) - vwall;
-                        let vn = vrel.dot(&n);
-                        let k_in = ContactKinematics {
-                            normal: n,
-                            overlap,
-                            r_eff: r,
-                            m_eff: p.mass[i],
-                            vn,
-                            vt: vrel - n * vn,
-                            omega_rel: wi - w.state.angular_velocity,
-                        };
-                        let cf = law.evaluate(&k_in, pp, &mut h, dt);
-                        let arm = n.cross(&cf.tangential);
-                        out.push(WallContact {
-                            particle: c.particle,
-                            wall: c.wall,
-                            shift: c.shift,
-                            normal: n,
-                            point: hit.point,
-                            overlap,
-                            hist: h,
-                            force: n * cf.normal + cf.tangential,
-                            torque: -arm * lever + cf.rolling_torque,
-                        });
-                    }
-                    let ended = (hi - lo).saturating_sub(used.iter().filter(|u| **u).count());
-                    if ended > 0 {
-                        for o in &old[lo..hi] {
-                            if o.hist.steps < 10
-                                && !mesh_hits
-                                    .iter()
-                                    .any(|m| m.normal.dot(&o.normal) > 0.5 && r > m.distance)
-                            {
-                                short.fetch_add(1, Ordering::Relaxed);
-                            }
-                        }
-                    }
-                }
-                out
-            })
-            .collect();
-        let mut results = std::mem::take(&mut self.wall_results);
-        results.clear();
-        for c in chunks {
-            results.extend(c);
-        }
-        self.wall_results = std::mem::replace(&mut self.wall_contacts, results);
-    }
-
     /// Kinetic, gravitational and normal-spring elastic energy.
     pub fn energy(&self) -> Energy {
         let p = &self.particles;
@@ -1413,7 +1279,7 @@ impl Simulation {
         }
         let pl = &self.pairs;
         for k in 0..pl.j.len() {
-            if pl.active[k] == 0 {
+            if pl.hist.steps(k) == 0 {
                 continue;
             }
             let (i, j) = (pl.owner[k] as usize, pl.j[k] as usize);
@@ -1421,7 +1287,9 @@ impl Simulation {
             let overlap = p.radius[i] + p.radius[j] - (p.pos[i] - xj).norm();
             let r_eff = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
             let pp = self.materials.pair(p.material[i], p.material[j]);
-            e.elastic += self.law.potential_energy(overlap, r_eff, pp, &pl.hist[k]);
+            e.elastic += self
+                .law
+                .potential_energy(overlap, r_eff, pp, &pl.hist.get(k));
         }
         for c in &self.wall_contacts {
             let i = c.particle as usize;
@@ -1439,6 +1307,577 @@ impl Simulation {
         }
         e
     }
+}
+
+/// Wall candidates per parallel job.
+const WALL_CHUNK: usize = 64;
+
+/// A wall job's output buffers.
+#[derive(Debug, Default)]
+struct WallBuf {
+    out: Vec<WallContact>,
+    hits: Vec<MeshContact>,
+}
+
+/// What the wall-contact loop reads.
+struct WallContext<'a> {
+    pos: &'a [Vec3],
+    vel: &'a [Vec3],
+    omega: &'a [Vec3],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    material: &'a [u16],
+    mats: &'a MaterialTable,
+    shift_table: &'a [Vec3; 27],
+    dt: f64,
+    short: &'a AtomicU64,
+    walls: &'a [Wall],
+    max_gap: f64,
+    /// Last step's contacts, sorted by (particle, wall, image), for their histories.
+    old: &'a [WallContact],
+    tris: &'a [u32],
+    candidates: &'a [WallCandidate],
+}
+
+/// The wall-contact loop over all candidates, with the resolved kernel.
+struct WallLoop<'a, 'b> {
+    ctx: &'a WallContext<'a>,
+    bufs: &'b mut [WallBuf],
+}
+
+impl KernelUser for WallLoop<'_, '_> {
+    type Output = ();
+
+    fn run<N: NormalSide, T: TangentialSide, R: RollingSide>(self, kernel: Kernel<N, T, R>) {
+        let ctx = self.ctx;
+        ctx.candidates
+            .par_chunks(WALL_CHUNK)
+            .zip(self.bufs.par_iter_mut())
+            .for_each(|(chunk, buf)| wall_chunk(&kernel, ctx, chunk, buf));
+    }
+}
+
+/// The contacts of one chunk of wall candidates, in candidate order, into `buf.out`.
+fn wall_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
+    law: &Kernel<N, T, R>,
+    x: &WallContext,
+    chunk: &[WallCandidate],
+    buf: &mut WallBuf,
+) {
+    let (out, mesh_hits) = (&mut buf.out, &mut buf.hits);
+    out.clear();
+    let old = x.old;
+    for c in chunk {
+        let i = c.particle as usize;
+        let w = &x.walls[c.wall as usize];
+        let shift = x.shift_table[c.shift as usize];
+        let centre = x.pos[i] + shift;
+        let r = x.radius[i];
+        mesh_hits.clear();
+        match &w.shape {
+            WallShape::Plane { .. } => {
+                let (pt, nrm) = w.current_plane().expect("plane");
+                let d = (centre - pt).dot(&nrm);
+                if d < r + x.max_gap {
+                    mesh_hits.push(MeshContact {
+                        point: centre - nrm * d,
+                        normal: nrm,
+                        distance: d,
+                        feature: crate::mesh::Feature::Face(0),
+                        triangle: 0,
+                    });
+                }
+            }
+            WallShape::Mesh(mesh) => {
+                let list = &x.tris[c.tri_start as usize..c.tri_end as usize];
+                mesh.sphere_contacts(&w.positions, centre, r + x.max_gap, list, mesh_hits);
+            }
+        }
+        // Old contacts of this (particle, wall, image), for history matching.
+        let key = (c.particle, c.wall, c.shift);
+        let lo = old.partition_point(|o| (o.particle, o.wall, o.shift) < key);
+        let mut hi = lo;
+        while hi < old.len() && (old[hi].particle, old[hi].wall, old[hi].shift) == key {
+            hi += 1;
+        }
+        let mut used = [false; 8];
+        for hit in mesh_hits.iter() {
+            let overlap = r - hit.distance;
+            let pp = x.mats.pair(x.material[i], w.material);
+            let fresh = ContactHistory::default();
+            let prior = old[lo..hi]
+                .iter()
+                .find(|o| o.normal.dot(&hit.normal) > 0.5)
+                .map_or(&fresh, |o| &o.hist);
+            if !law.is_active(overlap, prior, pp, r) {
+                continue;
+            }
+            // Carry the history of the old contact whose normal is closest (within 60°): a
+            // sphere rolling from a face onto an edge keeps its springs.
+            let mut best: Option<(usize, f64)> = None;
+            for (slot, o) in old[lo..hi].iter().enumerate() {
+                let cos = o.normal.dot(&hit.normal);
+                if cos > 0.5
+                    && !used.get(slot).copied().unwrap_or(false)
+                    && best.is_none_or(|b| cos > b.1)
+                {
+                    best = Some((slot, cos));
+                }
+            }
+            let mut h = match best {
+                Some((slot, _)) => {
+                    if slot < used.len() {
+                        used[slot] = true;
+                    }
+                    old[lo + slot].hist
+                }
+                None => ContactHistory::default(),
+            };
+            let n = hit.normal;
+            let lever = r - overlap;
+            let wi = x.omega[i];
+            let vwall = w.state.velocity_at(&(hit.point - shift));
+            let vrel = x.vel[i] - (wi * lever).cross(&n) - vwall;
+            let vn = vrel.dot(&n);
+            let k_in = ContactKinematics {
+                normal: n,
+                overlap,
+                r_eff: r,
+                m_eff: x.mass[i],
+                vn,
+                vt: vrel - n * vn,
+                omega_rel: wi - w.state.angular_velocity,
+            };
+            let cf = law.evaluate(&k_in, pp, &mut h, x.dt);
+            let arm = n.cross(&cf.tangential);
+            out.push(WallContact {
+                particle: c.particle,
+                wall: c.wall,
+                shift: c.shift,
+                normal: n,
+                point: hit.point,
+                overlap,
+                hist: h,
+                force: n * cf.normal + cf.tangential,
+                torque: -arm * lever + cf.rolling_torque,
+            });
+        }
+        let ended = (hi - lo).saturating_sub(used.iter().filter(|u| **u).count());
+        if ended > 0 {
+            for o in &old[lo..hi] {
+                if o.hist.steps < 10
+                    && !mesh_hits
+                        .iter()
+                        .any(|m| m.normal.dot(&o.normal) > 0.5 && r > m.distance)
+                {
+                    x.short.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        }
+    }
+}
+
+/// What the pair loop reads: particle state, pair lists and the law's constants.
+struct PairContext<'a> {
+    pos: &'a [Vec3],
+    vel: &'a [Vec3],
+    omega: &'a [Vec3],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    material: &'a [u16],
+    mats: &'a MaterialTable,
+    shift_table: &'a [Vec3; 27],
+    dt: f64,
+    short: &'a AtomicU64,
+    start: &'a [u32],
+    js: &'a [u32],
+    shifts: &'a [u8],
+    rev_slot: &'a [u32],
+    shares: &'a [PartnerShare],
+}
+
+/// One chunk of owners and the pair and particle slices it writes.
+struct PairJob<'a> {
+    i0: usize,
+    hist: HistorySlice<'a>,
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+}
+
+/// The pair loop over all chunks, run with the resolved kernel; returns the active contacts.
+struct PairLoop<'a, 'b> {
+    ctx: &'a PairContext<'a>,
+    all: PairJob<'b>,
+}
+
+/// Owners per pair job.
+const PAIR_CHUNK: usize = 128;
+
+/// Runs `leaf` on `job` cut into pieces of `PAIR_CHUNK` owners (the last one shorter), by
+/// recursive halving with `rayon::join` (no list of jobs to allocate); returns the sum.
+fn split_jobs(c: &PairContext, job: PairJob, leaf: &(impl Fn(PairJob) -> usize + Sync)) -> usize {
+    let owners = job.force.len();
+    if owners <= PAIR_CHUNK {
+        return leaf(job);
+    }
+    let mid = (owners / PAIR_CHUNK).div_ceil(2) * PAIR_CHUNK;
+    let PairJob {
+        i0,
+        hist,
+        force,
+        torque,
+    } = job;
+    let len = (c.start[i0 + mid] - c.start[i0]) as usize;
+    let (h0, h1) = hist.split_at(len);
+    let (f0, f1) = force.split_at_mut(mid);
+    let (t0, t1) = torque.split_at_mut(mid);
+    let (a, b) = rayon::join(
+        || {
+            let job = PairJob {
+                i0,
+                hist: h0,
+                force: f0,
+                torque: t0,
+            };
+            split_jobs(c, job, leaf)
+        },
+        || {
+            let job = PairJob {
+                i0: i0 + mid,
+                hist: h1,
+                force: f1,
+                torque: t1,
+            };
+            split_jobs(c, job, leaf)
+        },
+    );
+    a + b
+}
+
+impl KernelUser for PairLoop<'_, '_> {
+    type Output = usize;
+
+    fn run<N: NormalSide, T: TangentialSide, R: RollingSide>(
+        self,
+        kernel: Kernel<N, T, R>,
+    ) -> usize {
+        let ctx = self.ctx;
+        split_jobs(ctx, self.all, &|job| pair_chunk(&kernel, ctx, job))
+    }
+
+    fn run_lanes<R: LaneRolling>(self, kernel: Kernel<HertzNormal, MindlinTotal, R>) -> usize {
+        let ctx = self.ctx;
+        split_jobs(ctx, self.all, &|job| pair_chunk_lanes(&kernel, ctx, job))
+    }
+}
+
+/// Contacts gathered for the two-lane kernel, at most this many at a time.
+const BATCH: usize = 64;
+
+/// Touching pairs of a chunk with their kinematics, gathered by the scalar pass for the lane
+/// pass.
+struct Batch {
+    len: usize,
+    normal: [[f64; 3]; BATCH],
+    overlap: [f64; BATCH],
+    r_eff: [f64; BATCH],
+    m_eff: [f64; BATCH],
+    vn: [f64; BATCH],
+    vt: [[f64; 3]; BATCH],
+    omega_rel: [[f64; 3]; BATCH],
+    li: [f64; BATCH],
+    lj: [f64; BATCH],
+    pair: [(u16, u16); BATCH],
+    kl: [u32; BATCH],
+    slot: [u32; BATCH],
+    owner: [u32; BATCH],
+}
+
+impl Batch {
+    fn new() -> Box<Self> {
+        Box::new(Batch {
+            len: 0,
+            normal: [[0.0; 3]; BATCH],
+            overlap: [0.0; BATCH],
+            r_eff: [0.0; BATCH],
+            m_eff: [0.0; BATCH],
+            vn: [0.0; BATCH],
+            vt: [[0.0; 3]; BATCH],
+            omega_rel: [[0.0; 3]; BATCH],
+            li: [0.0; BATCH],
+            lj: [0.0; BATCH],
+            pair: [(0, 0); BATCH],
+            kl: [0; BATCH],
+            slot: [0; BATCH],
+            owner: [0; BATCH],
+        })
+    }
+}
+
+thread_local! {
+    /// Each thread's batch, allocated once (no chunk allocates or clears one).
+    static BATCHES: std::cell::RefCell<Box<Batch>> = std::cell::RefCell::new(Batch::new());
+}
+
+/// [`pair_chunk`] for kernels with a two-contact form: the scalar pass finds the touching
+/// pairs and their kinematics (the same operations as `pair_chunk`), the law runs on two
+/// contacts at a time, and the sums are taken in pair order, so the results are those of
+/// `pair_chunk` bit for bit.
+fn pair_chunk_lanes<R: LaneRolling>(
+    law: &Kernel<HertzNormal, MindlinTotal, R>,
+    c: &PairContext,
+    job: PairJob,
+) -> usize {
+    BATCHES.with(|cell| pair_chunk_batched(law, c, job, &mut cell.borrow_mut()))
+}
+
+#[inline(always)]
+fn pair_chunk_batched<R: LaneRolling>(
+    law: &Kernel<HertzNormal, MindlinTotal, R>,
+    c: &PairContext,
+    job: PairJob,
+    b: &mut Batch,
+) -> usize {
+    let PairJob {
+        i0,
+        hist,
+        force,
+        torque,
+    } = job;
+    let k0 = c.start[i0] as usize;
+    let i1 = i0 + force.len();
+    let k1 = c.start[i1] as usize;
+    let n = c.pos.len();
+    let (pos, vel, omega) = (&c.pos[..n], &c.vel[..n], &c.omega[..n]);
+    let (radius, mass, material) = (&c.radius[..n], &c.mass[..n], &c.material[..n]);
+    let m = k1 - k0;
+    let mut hist = hist.trimmed(m);
+    let (js, shifts, slots) = (&c.js[k0..k1], &c.shifts[k0..k1], &c.rev_slot[k0..k1]);
+    let start = &c.start[i0..=i1];
+    force.fill(Vec3::zeros());
+    torque.fill(Vec3::zeros());
+    b.len = 0;
+    let mut count = 0usize;
+    for li in 0..force.len() {
+        let i = i0 + li;
+        let (xi, ri, vi, wi, mi, mati) =
+            (pos[i], radius[i], vel[i], omega[i], mass[i], material[i]);
+        let (ks, ke) = (
+            start[li] as usize - k0,
+            (start[li + 1] as usize - k0).min(m),
+        );
+        for kl in ks..ke {
+            let (j, shift, slot) = (js[kl] as usize, shifts[kl], slots[kl] as usize);
+            let xj = if shift == NO_SHIFT {
+                pos[j]
+            } else {
+                pos[j] + c.shift_table[shift as usize]
+            };
+            let d = xi - xj;
+            let rj = radius[j];
+            let dist2 = d.norm_squared();
+            let rs = ri + rj;
+            let touching = dist2 < rs * rs && {
+                let dist = dist2.sqrt();
+                let overlap = rs - dist;
+                if overlap > 0.0 {
+                    let nrm = d * (1.0 / dist);
+                    let r_eff = ri * rj / rs;
+                    let li_ = ri - 0.5 * overlap;
+                    let lj = rj - 0.5 * overlap;
+                    let wj = omega[j];
+                    let vrel = vi - vel[j] - (wi * li_ + wj * lj).cross(&nrm);
+                    let vn = vrel.dot(&nrm);
+                    let mj = mass[j];
+                    let e = b.len;
+                    b.normal[e] = nrm.into();
+                    b.overlap[e] = overlap;
+                    b.r_eff[e] = r_eff;
+                    b.m_eff[e] = mi * mj / (mi + mj);
+                    b.vn[e] = vn;
+                    b.vt[e] = (vrel - nrm * vn).into();
+                    b.omega_rel[e] = (wi - wj).into();
+                    b.li[e] = li_;
+                    b.lj[e] = lj;
+                    b.pair[e] = (mati, material[j]);
+                    b.kl[e] = kl as u32;
+                    b.slot[e] = slot as u32;
+                    b.owner[e] = li as u32;
+                    b.len += 1;
+                }
+                overlap > 0.0
+            };
+            if !touching {
+                if hist.steps(kl) != 0 {
+                    end_contact(&mut hist, kl, c.short);
+                    store_share(&c.shares[slot], Vec3::zeros(), Vec3::zeros());
+                }
+                continue;
+            }
+            count += 1;
+            if b.len == BATCH {
+                flush_lanes(law, c, b, &mut hist, force, torque);
+            }
+        }
+    }
+    flush_lanes(law, c, b, &mut hist, force, torque);
+    count
+}
+
+/// Evaluates the batched contacts two at a time, then adds them up in batch (= pair) order.
+#[inline(always)]
+fn flush_lanes<R: LaneRolling>(
+    law: &Kernel<HertzNormal, MindlinTotal, R>,
+    c: &PairContext,
+    b: &mut Batch,
+    hist: &mut HistorySlice,
+    force: &mut [Vec3],
+    torque: &mut [Vec3],
+) {
+    let dt = F2::splat(c.dt);
+    let mut e = 0;
+    while e < b.len {
+        // An odd last contact runs in both lanes; only lane 0 is kept.
+        let (a, z) = (e, (e + 1).min(b.len - 1));
+        let two = |x: &[f64; BATCH]| F2::new([x[a], x[z]]);
+        let k = Kin2 {
+            normal: V2::new(b.normal[a], b.normal[z]),
+            overlap: two(&b.overlap),
+            r_eff: two(&b.r_eff),
+            m_eff: two(&b.m_eff),
+            vn: two(&b.vn),
+            vt: V2::new(b.vt[a], b.vt[z]),
+            omega_rel: V2::new(b.omega_rel[a], b.omega_rel[z]),
+        };
+        let pair = |q: usize| c.mats.pair(b.pair[q].0, b.pair[q].1);
+        let p = Par2::new(pair(a), pair(z));
+        let (ka, kz) = (b.kl[a] as usize, b.kl[z] as usize);
+        let mut h = Hist2 {
+            tangential: V2::new(hist.tangential(ka).into(), hist.tangential(kz).into()),
+            rolling: if R::SPRING {
+                V2::new(hist.rolling(ka).into(), hist.rolling(kz).into())
+            } else {
+                V2::zero()
+            },
+        };
+        let out = law.evaluate2(&k, two(&b.li), two(&b.lj), &p, &mut h, dt);
+        for (lane, q) in [a, z].into_iter().enumerate().take(z + 1 - a) {
+            let kl = b.kl[q] as usize;
+            hist.set_tangential(kl, Vec3::from(h.tangential.lane(lane)));
+            if R::SPRING {
+                hist.set_rolling(kl, Vec3::from(h.rolling.lane(lane)));
+            }
+            hist.count_step(kl);
+            let f = Vec3::from(out.force.lane(lane));
+            let o = b.owner[q] as usize;
+            force[o] += f;
+            torque[o] += Vec3::from(out.torque_i.lane(lane));
+            store_share(
+                &c.shares[b.slot[q] as usize],
+                -f,
+                Vec3::from(out.torque_j.lane(lane)),
+            );
+        }
+        e += 2;
+    }
+    b.len = 0;
+}
+
+/// Forces of the pairs owned by one chunk of particles.
+#[inline(always)]
+fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
+    law: &Kernel<N, T, R>,
+    c: &PairContext,
+    job: PairJob,
+) -> usize {
+    let PairJob {
+        i0,
+        hist,
+        force,
+        torque,
+    } = job;
+    let k0 = c.start[i0] as usize;
+    let i1 = i0 + force.len();
+    let k1 = c.start[i1] as usize;
+    // Slices of equal, known length let the compiler drop repeated bounds checks.
+    let n = c.pos.len();
+    let (pos, vel, omega) = (&c.pos[..n], &c.vel[..n], &c.omega[..n]);
+    let (radius, mass, material) = (&c.radius[..n], &c.mass[..n], &c.material[..n]);
+    let m = k1 - k0;
+    let mut hist = hist.trimmed(m);
+    let (js, shifts, slots) = (&c.js[k0..k1], &c.shifts[k0..k1], &c.rev_slot[k0..k1]);
+    let start = &c.start[i0..=i1];
+    let mut count = 0usize;
+    for (li, (fi, ti)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
+        let i = i0 + li;
+        let (xi, ri, vi, wi, mi, mati) =
+            (pos[i], radius[i], vel[i], omega[i], mass[i], material[i]);
+        let mut fsum = Vec3::zeros();
+        let mut tsum = Vec3::zeros();
+        let (ks, ke) = (
+            start[li] as usize - k0,
+            (start[li + 1] as usize - k0).min(m),
+        );
+        for kl in ks..ke {
+            let (j, shift, slot) = (js[kl] as usize, shifts[kl], slots[kl] as usize);
+            let xj = if shift == NO_SHIFT {
+                pos[j]
+            } else {
+                pos[j] + c.shift_table[shift as usize]
+            };
+            let d = xi - xj;
+            let rj = radius[j];
+            let dist2 = d.norm_squared();
+            let rs = ri + rj;
+            let was = hist.steps(kl) != 0;
+            if dist2 >= rs * rs && !law.acts_at_gap() {
+                if was {
+                    end_contact(&mut hist, kl, c.short);
+                    store_share(&c.shares[slot], Vec3::zeros(), Vec3::zeros());
+                }
+                continue;
+            }
+            let dist = dist2.sqrt();
+            let nrm = d * (1.0 / dist);
+            let overlap = rs - dist;
+            let pp = c.mats.pair(mati, material[j]);
+            let r_eff = ri * rj / rs;
+            let mut h = law.load(&hist, kl);
+            if !law.is_active(overlap, &h, pp, r_eff) {
+                if was {
+                    end_contact(&mut hist, kl, c.short);
+                    store_share(&c.shares[slot], Vec3::zeros(), Vec3::zeros());
+                }
+                continue;
+            }
+            let li_ = ri - 0.5 * overlap;
+            let lj = rj - 0.5 * overlap;
+            let wj = omega[j];
+            let vrel = vi - vel[j] - (wi * li_ + wj * lj).cross(&nrm);
+            let vn = vrel.dot(&nrm);
+            let mj = mass[j];
+            let k_in = ContactKinematics {
+                normal: nrm,
+                overlap,
+                r_eff,
+                m_eff: mi * mj / (mi + mj),
+                vn,
+                vt: vrel - nrm * vn,
+                omega_rel: wi - wj,
+            };
+            let cf = law.evaluate(&k_in, pp, &mut h, c.dt);
+            law.store(&mut hist, kl, &h);
+            let arm = nrm.cross(&cf.tangential);
+            let f = nrm * cf.normal + cf.tangential;
+            fsum += f;
+            tsum += -arm * li_ + cf.rolling_torque;
+            store_share(&c.shares[slot], -f, -arm * lj - cf.rolling_torque);
+            count += 1;
+        }
+        *fi = fsum;
+        *ti = tsum;
+    }
+    count
 }
 
 /// Periodic images of a particle that can reach a region: (code, shift vector).

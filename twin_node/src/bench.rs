@@ -89,6 +89,9 @@ struct Record {
     fx_by_phase_n: Option<Vec<f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     replicate: Option<[usize; 2]>,
+    /// Scaling runs: cost per particle-step relative to the first (20,000-particle) run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    cost_vs_smallest: Option<f64>,
 }
 
 fn rolling_model(name: &str) -> Result<RollingModel> {
@@ -175,6 +178,7 @@ fn worker(a: &BenchArgs) -> Result<Record> {
             fx_per_0_1s_window_n: None,
             fx_by_phase_n: None,
             replicate: (nx * ny > 1).then_some([nx, ny]),
+            cost_vs_smallest: None,
         };
         if physics {
             let dt = sim.dt();
@@ -324,8 +328,11 @@ pub fn run(a: BenchArgs) -> Result<()> {
         let steps = (a.steps / 5).max(500);
         let mut base = None;
         for rep in [[1, 1], [2, 1], [2, 2], [4, 2]] {
-            let r = child(&exe, Case::A, &rolling, max_threads, steps, 0, rep)?;
+            let mut r = child(&exe, Case::A, &rolling, max_threads, steps, 0, rep)?;
             let b = *base.get_or_insert(r.ns_per_particle_step);
+            r.cost_vs_smallest = Some(r.ns_per_particle_step / b);
+            // Marks every scaling run, the unreplicated one too, apart from the main table.
+            r.replicate = Some(rep);
             print(&r, a.format)?;
             if a.format == Format::Text {
                 println!(

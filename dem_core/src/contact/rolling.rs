@@ -1,6 +1,6 @@
 //! Rolling-resistance parts.
 
-use super::{tangential_part, ContactHistory, ContactKinematics, NormalResponse};
+use super::{tangential_part, ContactHistory, ContactKinematics, NormalResponse, RollingSide};
 use crate::material::PairParams;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -111,5 +111,69 @@ impl ElasticPlasticRolling {
         }
         h.rolling = m;
         -m
+    }
+}
+
+/// No rolling resistance, as a type of its own for the contact loops.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct NoRolling;
+
+impl RollingSide for NoRolling {
+    const SPRING: bool = false;
+    #[inline(always)]
+    fn torque(
+        &self,
+        _: &ContactKinematics,
+        _: &PairParams,
+        _: &NormalResponse,
+        _: &mut ContactHistory,
+        _: f64,
+    ) -> Vector3<f64> {
+        Vector3::zeros()
+    }
+}
+
+impl RollingSide for ConstantTorqueRolling {
+    const SPRING: bool = false;
+    #[inline(always)]
+    fn torque(
+        &self,
+        k: &ContactKinematics,
+        p: &PairParams,
+        n: &NormalResponse,
+        _: &mut ContactHistory,
+        _: f64,
+    ) -> Vector3<f64> {
+        ConstantTorqueRolling::torque(self, k, p, n)
+    }
+}
+
+impl RollingSide for ElasticPlasticRolling {
+    const SPRING: bool = true;
+    #[inline(always)]
+    fn torque(
+        &self,
+        k: &ContactKinematics,
+        p: &PairParams,
+        n: &NormalResponse,
+        h: &mut ContactHistory,
+        dt: f64,
+    ) -> Vector3<f64> {
+        ElasticPlasticRolling::torque(self, k, p, n, h, dt)
+    }
+}
+
+impl RollingSide for RollingModel {
+    const SPRING: bool = true;
+    #[inline(always)]
+    fn torque(
+        &self,
+        k: &ContactKinematics,
+        p: &PairParams,
+        n: &NormalResponse,
+        h: &mut ContactHistory,
+        dt: f64,
+    ) -> Vector3<f64> {
+        RollingModel::torque(self, k, p, n, h, dt)
     }
 }

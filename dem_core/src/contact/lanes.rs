@@ -1,0 +1,416 @@
+//! Two contacts at a time: the Hertz–Mindlin laws of the benchmark (Hertz normal part,
+//! Mindlin total form, no/cdt/epsd2 rolling) evaluated on pairs of contacts in SIMD lanes
+//! (`wide::f64x2`: SSE2 on x86-64, plain arrays elsewhere).
+//!
+//! A contact loop is latency-bound: each contact is a chain of square roots and divisions.
+//! Two contacts per instruction halve the arithmetic and run two chains side by side. Every
+//! lane performs exactly the floating-point operations of the scalar parts, in the same order
+//! (branches become blends of both outcomes), so the results are bit-identical to the scalar
+//! kernel: `tests` checks it on random contacts covering every branch.
+
+use super::MindlinTotal;
+use super::{
+    ConstantTorqueRolling, ElasticPlasticRolling, HertzNormal, Kernel, NoRolling, RollingSide,
+};
+use crate::material::PairParams;
+use wide::{f64x2, CmpGt, CmpLe, CmpLt};
+
+/// Two f64 lanes.
+pub(crate) type F2 = f64x2;
+
+/// −x, flipping the sign bit like scalar negation (`wide`'s `-x` is `0 − x`, which differs
+/// for ±0).
+#[inline(always)]
+fn neg(x: F2) -> F2 {
+    x ^ F2::splat(-0.0)
+}
+
+/// A 3-vector per lane.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct V2 {
+    pub x: F2,
+    pub y: F2,
+    pub z: F2,
+}
+
+impl V2 {
+    /// Both lanes from two vectors.
+    #[inline(always)]
+    pub fn new(a: [f64; 3], b: [f64; 3]) -> Self {
+        V2 {
+            x: F2::new([a[0], b[0]]),
+            y: F2::new([a[1], b[1]]),
+            z: F2::new([a[2], b[2]]),
+        }
+    }
+
+    /// Zero in both lanes.
+    #[inline(always)]
+    pub fn zero() -> Self {
+        V2 {
+            x: F2::ZERO,
+            y: F2::ZERO,
+            z: F2::ZERO,
+        }
+    }
+
+    /// Lane `l`.
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> [f64; 3] {
+        [
+            self.x.to_array()[l],
+            self.y.to_array()[l],
+            self.z.to_array()[l],
+        ]
+    }
+
+    #[inline(always)]
+    fn dot(self, o: V2) -> F2 {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+
+    #[inline(always)]
+    fn norm_squared(self) -> F2 {
+        self.dot(self)
+    }
+
+    /// `v − n (v·n)`, as `contact::tangential_part`.
+    #[inline(always)]
+    fn tangential_part(self, n: V2) -> V2 {
+        let d = self.dot(n);
+        V2 {
+            x: self.x - n.x * d,
+            y: self.y - n.y * d,
+            z: self.z - n.z * d,
+        }
+    }
+
+    #[inline(always)]
+    fn scale(self, s: F2) -> V2 {
+        V2 {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
+    }
+
+    #[inline(always)]
+    fn add(self, o: V2) -> V2 {
+        V2 {
+            x: self.x + o.x,
+            y: self.y + o.y,
+            z: self.z + o.z,
+        }
+    }
+
+    #[inline(always)]
+    fn sub(self, o: V2) -> V2 {
+        V2 {
+            x: self.x - o.x,
+            y: self.y - o.y,
+            z: self.z - o.z,
+        }
+    }
+
+    #[inline(always)]
+    fn neg(self) -> V2 {
+        V2 {
+            x: neg(self.x),
+            y: neg(self.y),
+            z: neg(self.z),
+        }
+    }
+
+    /// `self × b`, nalgebra's formula.
+    #[inline(always)]
+    fn cross(self, b: V2) -> V2 {
+        V2 {
+            x: self.y * b.z - self.z * b.y,
+            y: self.z * b.x - self.x * b.z,
+            z: self.x * b.y - self.y * b.x,
+        }
+    }
+
+    /// Per lane: `t` where `mask` is set, else `f`.
+    #[inline(always)]
+    fn blend(mask: F2, t: V2, f: V2) -> V2 {
+        V2 {
+            x: mask.blend(t.x, f.x),
+            y: mask.blend(t.y, f.y),
+            z: mask.blend(t.z, f.z),
+        }
+    }
+}
+
+/// Kinematics of two contacts (see [`super::ContactKinematics`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Kin2 {
+    pub normal: V2,
+    pub overlap: F2,
+    pub r_eff: F2,
+    pub m_eff: F2,
+    pub vn: F2,
+    pub vt: V2,
+    pub omega_rel: V2,
+}
+
+/// The pair constants the lane laws use, per lane.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Par2 {
+    pub youngs_eff: F2,
+    pub shear_eff: F2,
+    pub beta: F2,
+    pub friction: F2,
+    pub rolling_friction: F2,
+}
+
+impl Par2 {
+    /// From the two contacts' pair constants.
+    #[inline(always)]
+    pub fn new(a: &PairParams, b: &PairParams) -> Self {
+        Par2 {
+            youngs_eff: F2::new([a.youngs_eff, b.youngs_eff]),
+            shear_eff: F2::new([a.shear_eff, b.shear_eff]),
+            beta: F2::new([a.beta, b.beta]),
+            friction: F2::new([a.friction, b.friction]),
+            rolling_friction: F2::new([a.rolling_friction, b.rolling_friction]),
+        }
+    }
+}
+
+/// The history fields the lane laws use.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Hist2 {
+    pub tangential: V2,
+    pub rolling: V2,
+}
+
+/// What two contacts produce: force on i, torque on i, torque on j (the force on j is −f).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Out2 {
+    pub force: V2,
+    pub torque_i: V2,
+    pub torque_j: V2,
+}
+
+/// A rolling part with a lane version.
+pub(crate) trait LaneRolling: RollingSide {
+    /// As [`RollingSide::torque`], for two contacts; `load` and `st` come from the normal
+    /// and tangential parts.
+    fn torque2(&self, k: &Kin2, p: &Par2, load: F2, st: F2, h: &mut V2, dt: F2) -> V2;
+}
+
+impl LaneRolling for NoRolling {
+    #[inline(always)]
+    fn torque2(&self, _: &Kin2, _: &Par2, _: F2, _: F2, _: &mut V2, _: F2) -> V2 {
+        V2::zero()
+    }
+}
+
+impl LaneRolling for ConstantTorqueRolling {
+    #[inline(always)]
+    fn torque2(&self, k: &Kin2, p: &Par2, load: F2, _: F2, _: &mut V2, _: F2) -> V2 {
+        let w = k.omega_rel.tangential_part(k.normal);
+        let wn = w.norm_squared().sqrt();
+        let t = w.neg().scale(p.rolling_friction * k.r_eff * load / wn);
+        V2::blend(wn.cmp_le(F2::splat(1e-300)), V2::zero(), t)
+    }
+}
+
+impl LaneRolling for ElasticPlasticRolling {
+    #[inline(always)]
+    fn torque2(&self, k: &Kin2, p: &Par2, load: F2, st: F2, h: &mut V2, dt: F2) -> V2 {
+        let kr = st * k.r_eff * k.r_eff;
+        let w = k.omega_rel.tangential_part(k.normal);
+        let m = h.tangential_part(k.normal).add(w.scale(kr * dt));
+        let limit = p.rolling_friction * k.r_eff * load;
+        let m2 = m.norm_squared();
+        let capped = m.scale(limit / m2.sqrt());
+        let m = V2::blend(m2.cmp_gt(limit * limit), capped, m);
+        *h = m;
+        m.neg()
+    }
+}
+
+impl<R: LaneRolling> Kernel<HertzNormal, MindlinTotal, R> {
+    /// As [`Kernel::evaluate`] followed by the pair loop's force and torque sums, for two
+    /// contacts (the second lane may repeat the first), updating `h`. The history steps are
+    /// the caller's to count.
+    #[inline(always)]
+    pub fn evaluate2(&self, k: &Kin2, li: F2, lj: F2, p: &Par2, h: &mut Hist2, dt: F2) -> Out2 {
+        let c = F2::splat(-2.0 * (5.0f64 / 6.0).sqrt());
+        // Hertz (`HertzNormal::response`).
+        let a = (k.r_eff * k.overlap).sqrt();
+        let sn = F2::splat(2.0) * p.youngs_eff * a;
+        let kn = F2::splat(2.0 / 3.0) * sn;
+        let gamma = c * p.beta * (sn * k.m_eff).sqrt();
+        let mut fn_ = kn * k.overlap - gamma * k.vn;
+        if self.normal.clipped {
+            fn_ = fn_.cmp_lt(F2::ZERO).blend(F2::ZERO, fn_);
+        }
+        let load = fn_.abs();
+        // Mindlin, total form (`MindlinTotal::force`).
+        let st = F2::splat(8.0) * p.shear_eff * a;
+        let gamma_t = c * p.beta * (st * k.m_eff).sqrt();
+        let limit = p.friction * load;
+        let xi = h.tangential.tangential_part(k.normal).add(k.vt.scale(dt));
+        let spring = xi.scale(neg(st));
+        let s2 = spring.norm_squared();
+        let slip = s2.cmp_gt(limit * limit);
+        let ft_slip = spring.scale(limit / s2.sqrt());
+        let xi_slip = V2::blend(
+            st.cmp_gt(F2::ZERO),
+            V2 {
+                x: neg(ft_slip.x) / st,
+                y: neg(ft_slip.y) / st,
+                z: neg(ft_slip.z) / st,
+            },
+            V2::zero(),
+        );
+        let ft_stick = spring.sub(k.vt.scale(gamma_t));
+        let ft = V2::blend(slip, ft_slip, ft_stick);
+        h.tangential = V2::blend(slip, xi_slip, xi);
+        let rt = self.rolling.torque2(k, p, load, st, &mut h.rolling, dt);
+        // The pair loop's sums (`pair_chunk`).
+        let arm = k.normal.cross(ft);
+        let force = k.normal.scale(fn_).add(ft);
+        Out2 {
+            force,
+            torque_i: arm.neg().scale(li).add(rt),
+            torque_j: arm.neg().scale(lj).sub(rt),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::{ContactHistory, ContactKinematics, RollingModel};
+    use crate::material::{Material, PairCoefficients};
+    use crate::Vec3;
+    use rand::{Rng, SeedableRng};
+
+    fn v(a: [f64; 3]) -> Vec3 {
+        Vec3::new(a[0], a[1], a[2])
+    }
+
+    fn check<R: LaneRolling>(k: Kernel<HertzNormal, MindlinTotal, R>, seed: u64) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut m = Material::new("m", 2600.0, 5.2e7, 0.3);
+        m.defaults = PairCoefficients {
+            restitution: 0.6,
+            friction: 0.45,
+            rolling_friction: 0.18,
+        };
+        let p = PairParams::mix(&m, &m, m.defaults);
+        let unit = |rng: &mut rand_chacha::ChaCha8Rng| {
+            let u = Vec3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            u.normalize()
+        };
+        let (mut slips, mut sticks, mut zero_spin) = (0, 0, 0);
+        for case in 0..4000 {
+            let one = |rng: &mut rand_chacha::ChaCha8Rng| {
+                let n = unit(rng);
+                // Scales spanning sticking and sliding contacts, and resting ones (cdt's
+                // zero-spin branch).
+                let s = 10f64.powf(rng.random_range(-4.0..1.0));
+                let spin = if case % 7 == 0 { 0.0 } else { s * 100.0 };
+                let kin = ContactKinematics {
+                    normal: n,
+                    overlap: 1e-4 * rng.random_range(0.01..1.0),
+                    r_eff: rng.random_range(0.002..0.003),
+                    m_eff: rng.random_range(1e-3..3e-3),
+                    vn: rng.random_range(-1.0..1.0) * s,
+                    vt: unit(rng) * s,
+                    omega_rel: unit(rng) * spin,
+                };
+                let h = ContactHistory {
+                    tangential: unit(rng) * 1e-5 * rng.random_range(0.0..2.0),
+                    rolling: unit(rng) * 1e-4 * rng.random_range(0.0..2.0),
+                    steps: 3,
+                    ..ContactHistory::default()
+                };
+                let li = 0.005 - 0.5 * kin.overlap;
+                (kin, h, li, li + 0.001)
+            };
+            let a = one(&mut rng);
+            let b = one(&mut rng);
+            let dt = 3.2e-5;
+            let k2 = Kin2 {
+                normal: V2::new(a.0.normal.into(), b.0.normal.into()),
+                overlap: F2::new([a.0.overlap, b.0.overlap]),
+                r_eff: F2::new([a.0.r_eff, b.0.r_eff]),
+                m_eff: F2::new([a.0.m_eff, b.0.m_eff]),
+                vn: F2::new([a.0.vn, b.0.vn]),
+                vt: V2::new(a.0.vt.into(), b.0.vt.into()),
+                omega_rel: V2::new(a.0.omega_rel.into(), b.0.omega_rel.into()),
+            };
+            let mut h2 = Hist2 {
+                tangential: V2::new(a.1.tangential.into(), b.1.tangential.into()),
+                rolling: V2::new(a.1.rolling.into(), b.1.rolling.into()),
+            };
+            let out = k.evaluate2(
+                &k2,
+                F2::new([a.2, b.2]),
+                F2::new([a.3, b.3]),
+                &Par2::new(&p, &p),
+                &mut h2,
+                F2::splat(dt),
+            );
+            for (lane, (kin, h0, li, lj)) in [a, b].into_iter().enumerate() {
+                let mut h = h0;
+                let cf = k.evaluate(&kin, &p, &mut h, dt);
+                let arm = kin.normal.cross(&cf.tangential);
+                let f = kin.normal * cf.normal + cf.tangential;
+                let ti = -arm * li + cf.rolling_torque;
+                let tj = -arm * lj - cf.rolling_torque;
+                let bits = |x: Vec3| x.map(f64::to_bits);
+                assert_eq!(bits(f), bits(v(out.force.lane(lane))), "force, case {case}");
+                assert_eq!(bits(ti), bits(v(out.torque_i.lane(lane))), "torque i");
+                assert_eq!(bits(tj), bits(v(out.torque_j.lane(lane))), "torque j");
+                assert_eq!(
+                    bits(h.tangential),
+                    bits(v(h2.tangential.lane(lane))),
+                    "spring"
+                );
+                if R::SPRING {
+                    assert_eq!(bits(h.rolling), bits(v(h2.rolling.lane(lane))), "rolling");
+                }
+                let spring = cf.tangential.norm();
+                if (spring - p.friction * cf.normal.abs()).abs() < 1e-9 * spring {
+                    slips += 1;
+                } else {
+                    sticks += 1;
+                }
+                if kin.omega_rel == Vec3::zeros() {
+                    zero_spin += 1;
+                }
+            }
+        }
+        assert!(
+            slips > 500 && sticks > 500 && zero_spin > 100,
+            "{slips} {sticks} {zero_spin}"
+        );
+    }
+
+    #[test]
+    fn two_lane_kernels_are_bit_identical_to_the_scalar_parts() {
+        fn law<R: LaneRolling>(clipped: bool, r: R) -> Kernel<HertzNormal, MindlinTotal, R> {
+            Kernel::new(HertzNormal { clipped }, MindlinTotal, r)
+        }
+        for clipped in [false, true] {
+            check(law(clipped, NoRolling), 1);
+            check(law(clipped, ConstantTorqueRolling {}), 2);
+            check(law(clipped, ElasticPlasticRolling {}), 3);
+        }
+        // The enum names map to these parts.
+        assert!(matches!(
+            RollingModel::from_name("epsd2"),
+            Some(RollingModel::ElasticPlastic(_))
+        ));
+    }
+}
