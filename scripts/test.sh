@@ -9,6 +9,7 @@ scripts/install-test-deps.sh
 target="${CARGO_TARGET_DIR:-target}"
 case "$target" in /*) ;; *) target="$PWD/$target" ;; esac
 export TWIN_BIN="${TWIN_BIN:-$target/debug/twin}"
+export ROS2_PYTHON="${ROS2_PYTHON:-${ROS2_VENV:-${XDG_CACHE_HOME:-$HOME/.cache}/harvester-twin/ros2-venv}/bin/python}"
 export PLC_CONTROLLER_BIN="${PLC_CONTROLLER_BIN:-$target/debug/plc_controller}"
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
