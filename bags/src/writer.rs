@@ -201,7 +201,12 @@ impl BagWriter {
     }
 
     /// Adds a topic of ROS type `type_name` (`pkg/msg/Type`) whose full `ros2msg` schema is
-    /// `schema_text`; adding the same topic again returns the same id.
+    /// `schema_text`; adding the same topic again returns the same id. The channel's
+    /// `topic_type_hash` (and metadata.yaml's `type_description_hash`) is the REP-2011 hash
+    /// computed from `schema_text` (types it lacks from the `msgs` crate). A schema that does
+    /// not yield one (a foreign type with an incomplete schema) is still recorded, with an
+    /// empty hash as rosbag2 writes for unknown types, and a warning: data is never refused
+    /// for its metadata.
     pub fn add_topic(
         &mut self,
         name: &str,
@@ -209,13 +214,20 @@ impl BagWriter {
         schema_text: &str,
         qos: &Qos,
     ) -> Result<TopicId> {
+        let type_hash = msgs::ros::type_hash::type_hash_from_ros2msg(type_name, schema_text)
+            .unwrap_or_else(|e| {
+                tracing::warn!(
+                    "topic {name}: no type hash (RIHS01) for {type_name} from its ros2msg schema ({e}); recorded with an empty hash"
+                );
+                String::new()
+            });
         self.add_topic_with(
             name,
             type_name,
             "ros2msg",
             schema_text.as_bytes(),
             &[*qos],
-            "",
+            &type_hash,
         )
     }
 

@@ -9,6 +9,7 @@ use msgs::builtin_interfaces::Time;
 use msgs::geometry_msgs::{Vector3, Wrench, WrenchStamped};
 use msgs::harvester_msgs::{FieldObservation, PlcStatus};
 use msgs::std_msgs::Header;
+use msgs::RosMessage;
 
 /// A fresh, empty scratch directory for one test.
 fn scratch(name: &str) -> PathBuf {
@@ -500,4 +501,66 @@ fn flush_interval_closes_chunks_on_time() {
     );
     drop(w); // Drop finishes the bag.
     assert_eq!(Bag::open(&dir).expect("open").info().message_count, 1024);
+}
+
+#[test]
+fn channels_carry_the_rep2011_type_hash() {
+    use msgs::ros::type_hash::type_hash;
+    let dir = scratch("typehash").join("bag");
+    let mut w = BagWriter::create(&dir, WriterOptions::default()).expect("create");
+    w.add_message_topic::<PlcStatus>("/harvester/plc/status", &Qos::default())
+        .expect("status");
+    w.add_message_topic::<WrenchStamped>("/harvester/tool/wrench", &Qos::sensor_data())
+        .expect("wrench");
+    // A type outside the msgs crate: hashed from the schema it comes with.
+    let foreign = "float64 x\nstd_msgs/Header header\n";
+    w.add_topic("/other", "other_msgs/msg/Probe", foreign, &Qos::default())
+        .expect("foreign");
+    // A schema that does not give a hash is still recorded (never lose data), hash empty.
+    w.add_topic("/bad", "other_msgs/msg/Bad", "Missing m\n", &Qos::default())
+        .expect("a topic without a hash is still recorded");
+    w.finish().expect("finish");
+
+    let foreign_hash = msgs::ros::type_hash::type_hash_with("other_msgs/msg/Probe", |n| {
+        if n == "other_msgs/Probe" {
+            Some(foreign)
+        } else {
+            msgs::ros::definition(n)
+        }
+    })
+    .expect("foreign hash");
+    let expected = [
+        (
+            "/harvester/plc/status",
+            type_hash(PlcStatus::TYPE_NAME).unwrap(),
+        ),
+        (
+            "/harvester/tool/wrench",
+            type_hash(WrenchStamped::TYPE_NAME).unwrap(),
+        ),
+        ("/other", foreign_hash),
+        ("/bad", String::new()),
+    ];
+    // Generator value for PlcStatus (rosidl_generator_type_description 4.9.5, Kilted wheels).
+    assert_eq!(
+        expected[0].1,
+        "RIHS01_50c056194e0f0ae1bd041e5f7a0224f3a6338aad1273af6b94687da3a2ce5dcd"
+    );
+    let buf = std::fs::read(dir.join("bag_0.mcap")).expect("mcap");
+    let summary = mcap::Summary::read(&buf).expect("summary").expect("some");
+    let yaml = std::fs::read_to_string(dir.join("metadata.yaml")).expect("metadata.yaml");
+    assert_eq!(summary.channels.len(), expected.len());
+    for (topic, hash) in &expected {
+        let channel = summary
+            .channels
+            .values()
+            .find(|c| c.topic == *topic)
+            .unwrap_or_else(|| panic!("channel {topic}"));
+        assert_eq!(&channel.metadata["topic_type_hash"], hash, "{topic}");
+        assert!(
+            yaml.contains(&format!("type_description_hash: {}", hash))
+                || yaml.contains(&format!("type_description_hash: \"{}\"", hash)),
+            "{topic}: {yaml}"
+        );
+    }
 }

@@ -299,3 +299,29 @@ fn rclpy_vibration_command_reaches_the_plc() {
         scenario().twin_log
     );
 }
+
+#[test]
+fn rep2011_type_hashes_equal_the_generators() {
+    let run = scenario();
+    let dir = run.install.join("harvester_msgs/share/harvester_msgs/msg");
+    for name in [
+        "PlcStatus",
+        "VibrationCommand",
+        "SpeedCommand",
+        "FieldObservation",
+    ] {
+        let d: Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap(),
+        )
+        .unwrap();
+        // The generator lists the type's own hash and those of every type it references.
+        for h in d["type_hashes"].as_array().unwrap() {
+            let ty = h["type_name"].as_str().unwrap();
+            assert_eq!(
+                msgs::ros::type_hash::type_hash(ty).unwrap(),
+                h["hash_string"].as_str().unwrap(),
+                "{ty} (from {name}.json)"
+            );
+        }
+    }
+}

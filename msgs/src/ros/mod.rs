@@ -8,6 +8,7 @@
 pub mod cdr;
 pub mod msg_def;
 pub mod schema;
+pub mod type_hash;
 
 pub mod builtin_interfaces;
 pub mod can_msgs;
@@ -53,6 +54,13 @@ pub trait RosMessage: Serialize + DeserializeOwned {
         // for each type), so this cannot fail for a type of this crate.
         schema::ros2msg_schema(Self::TYPE_NAME)
             .unwrap_or_else(|e| panic!("schema of built-in type {}: {e}", Self::TYPE_NAME))
+    }
+
+    /// The REP-2011 type hash (`RIHS01_…`) that ROS 2 and rosbag2 give this type.
+    fn type_hash() -> String {
+        // As for the schema: the tests check every type of the registry.
+        type_hash::type_hash(Self::TYPE_NAME)
+            .unwrap_or_else(|e| panic!("type hash of built-in type {}: {e}", Self::TYPE_NAME))
     }
 }
 
