@@ -112,7 +112,19 @@ pub struct DiggingSpec {
     pub cohesion_scale: f64,
     /// Vibration mechanism (its pivot is set from the shovel's pin).
     pub mechanism: VibrationMechanism,
+    /// Fraction of the soil grains glued pairwise into rigid dimers, 0–1 (`None`: single
+    /// spheres). The study's soil was a mix of 1-, 2- and 3-sphere particles; a dimer
+    /// resists rolling as a sphere cannot. See [`DIMER_BOND_STIFFNESS`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dimer_fraction: Option<f64>,
 }
+
+/// Normal stiffness per bond area of the glue of a dimer at 20 mm grains, N/m³ (shear: half).
+/// It gives an axial stiffness of about 1.3e5 N/m at a 20 mm bond radius, near the clay's
+/// loading stiffness K1: stiff enough that the largest contact forces (~10 N) stretch the pair
+/// by under 0.1 mm, soft enough not to shorten the time step. It scales as 1/radius so the
+/// ratio to the contact stiffness holds at other grain sizes; the glue never breaks.
+pub const DIMER_BOND_STIFFNESS: f64 = 1e8;
 
 impl Default for DiggingSpec {
     fn default() -> Self {
@@ -134,6 +146,7 @@ impl Default for DiggingSpec {
             hysteretic_damping: None,
             cohesion_scale: 1.0,
             mechanism: VibrationMechanism::default(),
+            dimer_fraction: None,
         }
     }
 }
@@ -183,6 +196,13 @@ impl DiggingSpec {
         pos("rayleigh_fraction", self.rayleigh_fraction)?;
         pos("cohesion_scale", self.cohesion_scale)?;
         pos("strip_width", self.strip_width())?;
+        if let Some(f) = self.dimer_fraction {
+            if !(0.0..=1.0).contains(&f) {
+                return Err(DiggingError::Invalid(format!(
+                    "dimer_fraction = {f} must be between 0 (single spheres) and 1 (all grains in dimers)"
+                )));
+            }
+        }
         let r_max = self.base_radius * self.radius_scale[1];
         if self.bed_depth < self.shovel.depth + 2.0 * r_max {
             return Err(DiggingError::Invalid(format!(
@@ -279,7 +299,64 @@ impl FreshSoil {
             crop: None,
         }
         .generate(law, &table)?;
-        Ok(Self::from_bin(&bin))
+        let mut tile = Self::from_bin(&bin);
+        if let Some(f) = spec.dimer_fraction.filter(|f| *f > 0.0) {
+            tile.glue_dimers(f, spec.seed);
+        }
+        Ok(tile)
+    }
+
+    /// Glues touching grains pairwise (in a seeded random order, each to its closest free
+    /// neighbour) until `fraction` of the grains are in dimers or no touching pair is left.
+    /// Pairs across the tile's periodic edges are skipped, so every copy of the tile holds
+    /// whole dimers.
+    pub fn glue_dimers(&mut self, fraction: f64, seed: u64) {
+        use rand::seq::SliceRandom;
+        use rand::SeedableRng;
+        let n = self.particles.len();
+        let pairs_wanted = (fraction * n as f64 / 2.0).round() as usize;
+        let mut taken = vec![false; n];
+        let index: std::collections::HashMap<u64, usize> = self
+            .particles
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (p.id, k))
+            .collect();
+        for (a, b) in &self.bonds {
+            for id in [a, b] {
+                if let Some(&k) = index.get(id) {
+                    taken[k] = true;
+                }
+            }
+        }
+        let mut order: Vec<usize> = (0..n).collect();
+        order.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(
+            seed ^ 0xd1_3e55,
+        ));
+        let mut made = 0;
+        for &i in &order {
+            if made == pairs_wanted {
+                break;
+            }
+            if taken[i] {
+                continue;
+            }
+            let pi = &self.particles[i];
+            let best = (0..n)
+                .filter(|&j| j != i && !taken[j])
+                .map(|j| {
+                    let pj = &self.particles[j];
+                    (j, (pi.pos - pj.pos).norm() - pi.radius - pj.radius)
+                })
+                .filter(|&(j, gap)| gap < 0.05 * pi.radius.min(self.particles[j].radius))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((j, _)) = best {
+                taken[i] = true;
+                taken[j] = true;
+                self.bonds.push((pi.id, self.particles[j].id));
+                made += 1;
+            }
+        }
     }
 
     /// A tile from a generated periodic bin: surface moved to z = 0, centred on y = 0.
@@ -474,11 +551,26 @@ impl DiggingStrip {
                 Some(Box::new(motion)),
             ));
         if !bonds.is_empty() {
-            let bp: ParallelBond = set.bonds.ok_or_else(|| {
-                DiggingError::Invalid("tile has bonds but the soil has no bond parameters".into())
-            })?;
-            let k = (spec.base_radius / CALIBRATION_RADIUS).max(1.0);
-            b = b.bonds(bp.coarse_grained(k), bonds);
+            // A tile's bonds are its dimers' glue when the spec asks for dimers (tiles hold no
+            // crop), else the soil's own bonds.
+            let bp = if spec.dimer_fraction.is_some_and(|f| f > 0.0) {
+                let s_n = DIMER_BOND_STIFFNESS * 0.02 / spec.base_radius;
+                ParallelBond {
+                    normal_stiffness_per_area: s_n,
+                    shear_stiffness_per_area: 0.5 * s_n,
+                    normal_strength: f64::MAX,
+                    shear_strength: f64::MAX,
+                    disk_scale: 1.0,
+                }
+            } else {
+                let bp: ParallelBond = set.bonds.ok_or_else(|| {
+                    DiggingError::Invalid(
+                        "tile has bonds but the soil has no bond parameters".into(),
+                    )
+                })?;
+                bp.coarse_grained((spec.base_radius / CALIBRATION_RADIUS).max(1.0))
+            };
+            b = b.bonds(bp, bonds);
         }
         let sim = b.build()?;
         let tool = sim.wall_index("shovel").expect("shovel wall");

@@ -145,3 +145,42 @@ fn body_and_measurement_effects_act_after_the_dem() {
     let d = sb.last().unwrap().draught_n - sa.last().unwrap().draught_n;
     assert!((d - 4000.0).abs() <= 10.0, "{d}");
 }
+
+#[test]
+fn dimers_glue_touching_pairs_and_hold_through_the_window() {
+    let mut spec = small_spec();
+    spec.dimer_fraction = Some(0.8);
+    let tile = FreshSoil::generate(&spec).unwrap();
+    let n = tile.particles.len();
+    let pairs = tile.bonds.len();
+    // Touching free neighbours run out before every grain is paired; most are.
+    assert!(
+        pairs * 2 <= (0.8 * n as f64).round() as usize + 1 && pairs * 2 >= n / 2,
+        "{pairs} dimers of {n} grains"
+    );
+    let by_id = |id: u64| tile.particles.iter().find(|p| p.id == id).unwrap();
+    let mut seen = std::collections::HashSet::new();
+    for &(a, b) in &tile.bonds {
+        assert!(seen.insert(a) && seen.insert(b), "a grain in two dimers");
+        let (pa, pb) = (by_id(a), by_id(b));
+        // Touching directly, not through the tile's periodic edges.
+        let gap = (pa.pos - pb.pos).norm() - pa.radius - pb.radius;
+        assert!(gap < 0.05 * pa.radius.min(pb.radius), "gap {gap}");
+    }
+    // The same tile with another seed pairs other grains.
+    let mut other = spec.clone();
+    other.seed += 1;
+    assert_ne!(FreshSoil::generate(&other).unwrap().bonds, tile.bonds);
+
+    let motion = ShovelMotion::steady(spec.mechanism, 4.0 / 3.6, 10.0);
+    let mut strip = DiggingStrip::new(&spec, tile, motion).unwrap();
+    let dt0 = strip.simulation().dt();
+    while strip.time() < 0.5 {
+        strip.step().unwrap();
+    }
+    let sim = strip.simulation();
+    let (intact, broken) = sim.bond_counts();
+    assert_eq!(broken, 0, "the glue never breaks");
+    assert!(intact > 0, "window copies carry their dimers");
+    assert!(dt0 > 1e-4, "the glue must not shorten the time step: {dt0}");
+}

@@ -141,6 +141,7 @@ fn plant(preset: &str, a: f64, s: f64) -> PlantArgs {
         cohesion_scale: Some(s / preset_scale),
         restitution_floor: None,
         strip_width: None,
+        dimers: None,
         effects: None,
     }
 }

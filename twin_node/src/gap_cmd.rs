@@ -22,6 +22,8 @@ pub struct GapArgs {
 }
 
 /// Subcommands of `twin gap`.
+// Parsed once per process: the size of the largest variant does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(clap::Subcommand, Debug)]
 pub enum GapSub {
     /// Build the DEM run cache (`data/gap/<set>.json`) at the field's operating points.

@@ -43,6 +43,10 @@ pub struct PlantArgs {
     /// 0 runs the study's restitutions, soil–steel 0.05, at a time step about 20× smaller).
     #[arg(long)]
     pub restitution_floor: Option<f64>,
+    /// Fraction of the soil grains glued pairwise into rigid dimers, 0–1 (default: single
+    /// spheres, as calibrated). The study's soil mixed 1-, 2- and 3-sphere particles.
+    #[arg(long)]
+    pub dimers: Option<f64>,
     /// TOML file with unmodelled effects to switch on (`[friction_reduction]`, ...).
     #[arg(long)]
     pub effects: Option<PathBuf>,
@@ -89,6 +93,12 @@ impl PlantArgs {
                 anyhow::bail!("restitution floor {e} is out of range: 0 (none) to below 1");
             }
             digging.min_restitution = (e > 0.0).then_some(e);
+        }
+        if let Some(f) = self.dimers {
+            if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
+                anyhow::bail!("--dimers {f} is out of range: a fraction of the grains, 0 to 1");
+            }
+            digging.dimer_fraction = (f > 0.0).then_some(f);
         }
         let a = self.amplitude.unwrap_or(CALIBRATED_AMPLITUDE_M);
         if !(a.is_finite() && (0.0..=0.03).contains(&a)) {
