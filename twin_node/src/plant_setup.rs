@@ -47,6 +47,10 @@ pub struct PlantArgs {
     /// spheres, as calibrated). The study's soil mixed 1-, 2- and 3-sphere particles.
     #[arg(long)]
     pub dimers: Option<f64>,
+    /// Length of the settled fresh-soil tile that is copied ahead of the tool, m (default
+    /// 0.2); a longer tile repeats its packing less often along the travel.
+    #[arg(long)]
+    pub tile_length: Option<f64>,
     /// TOML file with unmodelled effects to switch on (`[friction_reduction]`, ...).
     #[arg(long)]
     pub effects: Option<PathBuf>,
@@ -99,6 +103,9 @@ impl PlantArgs {
                 anyhow::bail!("--dimers {f} is out of range: a fraction of the grains, 0 to 1");
             }
             digging.dimer_fraction = (f > 0.0).then_some(f);
+        }
+        if let Some(l) = self.tile_length {
+            digging.tile_length = l;
         }
         let a = self.amplitude.unwrap_or(CALIBRATED_AMPLITUDE_M);
         if !(a.is_finite() && (0.0..=0.03).contains(&a)) {

@@ -135,6 +135,7 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
         cohesion_scale: c.cohesion_scale,
         restitution_floor: c.restitution_floor,
         dimers: None,
+        tile_length: None,
         strip_width: None,
         effects: None,
     };
