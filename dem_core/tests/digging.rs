@@ -15,6 +15,9 @@ fn small_spec() -> DiggingSpec {
     s.bed_depth = 0.2;
     s.ahead = 0.15;
     s.behind = 0.1;
+    // Single spheres on a short tile: many exchanges in a short travel (dimers: own test).
+    s.tile_length = 0.2;
+    s.dimer_fraction = None;
     s
 }
 

@@ -174,7 +174,8 @@ fn clock_advances() {
 }
 
 #[test]
-#[ignore = "physics gap, not a test problem: the calibrated twin's draught falls little with vibration frequency (docs/calibration/clay.md: 5 -> 12.5 Hz gives -1 % at 1 km/h and -5 % at 4 km/h in the DEM, against -23 % and -25 % in the field). Run with --ignored once the plant reproduces the field trend."]
+// The clay twin's dimers give the frequency effect at low speed (Vr > 1): 5 -> 14.5 Hz at
+// 1 km/h lowers the PLC draught by about 16 % here (field, 5 -> 12.5 Hz: -23 %).
 fn higher_vibration_setpoint_lowers_the_reported_draught() {
     let run = scenario();
     let (before, n0) = mean_draught(run, BEFORE);

@@ -169,8 +169,12 @@ fn plant(preset: &str, shape: Shape, a: f64, s: f64) -> PlantArgs {
         cohesion_scale: Some(s / preset_scale),
         restitution_floor: None,
         strip_width: None,
-        dimers: shape.dimers,
-        tile_length: shape.tile_length,
+        dimers: Some(shape.dimers.unwrap_or(0.0)),
+        tile_length: Some(
+            shape
+                .tile_length
+                .unwrap_or(dem_core::digging::DiggingSpec::default().tile_length),
+        ),
         effects: None,
     }
 }
@@ -387,9 +391,14 @@ fn field_surface(pts: &[FieldPoint]) -> Result<impl Fn(f64, f64) -> f64> {
 /// `twin calibrate-field`.
 pub fn run(a: FieldCalArgs) -> Result<()> {
     let pts = read_field(&a.field)?;
+    // The shape the runs actually use (the preset's unless given), so cached runs of one
+    // shape are never read for another.
+    let preset_spec = dem_core::plant::Preset::from_name(&a.preset)?
+        .digging_spec("clay", dem_core::shovel::ShovelSpec::fork());
     let shape = Shape {
-        dimers: a.dimers,
-        tile_length: a.tile_length,
+        dimers: a.dimers.or(preset_spec.dimer_fraction).filter(|d| *d > 0.0),
+        tile_length: Some(a.tile_length.unwrap_or(preset_spec.tile_length))
+            .filter(|l| (*l - dem_core::digging::DiggingSpec::default().tile_length).abs() > 1e-12),
     };
     let ar = range(&a.amplitude, "amplitude")?;
     let sr = range(&a.cohesion_scale, "cohesion scale")?;
@@ -437,7 +446,9 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     let mut verified = Vec::new();
     if a.verify {
         for p in &pts {
-            verified.push(run_cached(&a.runs, &a.preset, shape, a_cal, s_cal, p.f, p.v)?);
+            verified.push(run_cached(
+                &a.runs, &a.preset, shape, a_cal, s_cal, p.f, p.v,
+            )?);
         }
     }
     std::fs::create_dir_all(&a.out)?;

@@ -86,7 +86,7 @@ impl Preset {
     ///
     /// | preset | base radius | radii | window (ahead / behind) | Rayleigh fraction |
     /// |---|---|---|---|---|
-    /// | twin | 20 mm | 0.8–1.2 × base | 0.25 / 0.15 m | 0.30, restitution ≥ 0.3 |
+    /// | twin | 20 mm (clay: 80 % in dimers, 0.4 m tile) | 0.8–1.2 × base | 0.25 / 0.15 m | 0.30, restitution ≥ 0.3 |
     /// | reference | 10 mm | 0.5–1.5 × base (the study's spread) | 0.35 / 0.20 m | 0.20 |
     ///
     /// Both use the coarse-graining rule of [`crate::contact::ContactLaw::coarse_grained`]
@@ -97,9 +97,14 @@ impl Preset {
         // the draught rise with speed as in the field (0 gives +15 % from 1 to 4 km/h, 0.5
         // gives +60 %, the field +57 %).
         let damping = (soil == "clay").then_some(0.5);
-        // Calibrated cohesion correction of the coarse twin preset in clay
+        // Calibrated cohesion correction of the coarse twin preset in clay, with its dimers
         // (`docs/calibration/clay.md`); the reference preset is at the calibration radius.
-        let twin_cohesion = if soil == "clay" { 3.0 } else { 1.0 };
+        let twin_cohesion = if soil == "clay" { 8.0 } else { 1.0 };
+        // The clay twin's grains: 80 % glued into dimers. Single spheres roll where the
+        // study's multi-sphere clay particles interlock; on spheres the twin drew 37 % of the
+        // field draught and showed no frequency effect at 1 km/h, with dimers 76 % and −15 %
+        // (field −23 %). The sandy loam and the reference preset are not recalibrated yet.
+        let twin_dimers = (soil == "clay").then_some(0.8);
         let base = DiggingSpec {
             soil: soil.to_string(),
             hysteretic_damping: damping,
@@ -116,6 +121,14 @@ impl Preset {
                 rayleigh_fraction: 0.3,
                 min_restitution: Some(0.3),
                 cohesion_scale: twin_cohesion,
+                dimer_fraction: twin_dimers,
+                // A tile twice the strip's pitch: its packing, and its dimers, repeat less
+                // often along the travel (seed spread 12 % instead of 15 % with dimers).
+                tile_length: if twin_dimers.is_some() {
+                    0.4
+                } else {
+                    base.tile_length
+                },
                 ..base
             },
             Preset::Reference => DiggingSpec {

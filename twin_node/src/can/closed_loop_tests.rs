@@ -96,13 +96,13 @@ fn closed_loop(limit_n: f64, duration_s: f64) -> (Vec<(f64, f64, f64)>, super::C
 /// frequency and settles (command steady within 0.5 Hz), the draught stays under the limit,
 /// and every command is accepted.
 ///
-/// Why not a limit inside the range: in the twin's clay at 2 km/h the draught moves by less
-/// than its own cycle-to-cycle noise between 5 and 14 Hz (≈6–9 kN either way), so a
-/// frequency loop has no authority there; the PI itself is shown to settle at the limit on a
-/// responsive surrogate plant in `controller::tests`.
+/// The limit sits above the draught of the twin's clay at 2 km/h (11–16 kN cycle to cycle
+/// with its dimers), so the test covers the loop's plumbing and its settling, not limiting;
+/// the PI itself is shown to settle at the limit on a responsive surrogate plant in
+/// `controller::tests`.
 #[test]
 fn limiter_against_the_twin_settles() {
-    const LIMIT_N: f64 = 12_000.0;
+    const LIMIT_N: f64 = 20_000.0;
     let (trace, d) = closed_loop(LIMIT_N, 4.0);
     assert!(trace.len() >= 38, "{} cycles", trace.len());
     assert_eq!(d.commands_accepted as usize, trace.len());

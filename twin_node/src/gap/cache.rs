@@ -54,6 +54,22 @@ pub struct CacheConfig {
     /// ([`KINEMATICS_VERSION`]).
     #[serde(default = "kinematics_v1")]
     pub kinematics: u32,
+    /// Particle shape and fresh-soil tile of the runs ([`soil_shape`]); caches from before
+    /// the dimers have single spheres on a 0.2 m tile.
+    #[serde(default = "shape_before_dimers")]
+    pub soil_shape: String,
+}
+
+/// The soil shape of a strip as the cache records it, e.g. `dimers 0.80, tile 0.40 m`.
+pub fn soil_shape(d: &dem_core::digging::DiggingSpec) -> String {
+    match d.dimer_fraction {
+        Some(f) if f > 0.0 => format!("dimers {f:.2}, tile {:.2} m", d.tile_length),
+        _ => format!("spheres, tile {:.2} m", d.tile_length),
+    }
+}
+
+fn shape_before_dimers() -> String {
+    "spheres, tile 0.20 m".into()
 }
 
 /// Version of the vibration kinematics of this build (see [`CacheConfig::kinematics`]).

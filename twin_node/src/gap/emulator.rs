@@ -481,6 +481,7 @@ pub(crate) mod tests {
                 base_radius_m: 0.02,
                 window_travel_m: 0.8,
                 kinematics: crate::gap::cache::KINEMATICS_VERSION,
+                soil_shape: "spheres, tile 0.20 m".into(),
             },
             runs,
         }

@@ -139,6 +139,23 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
         strip_width: None,
         effects: None,
     };
+    let current_shape = super::cache::soil_shape(
+        &pa.config(
+            Setpoints {
+                frequency_hz: 0.0,
+                speed_kmh: 1.0,
+            },
+            PlcConfig::default(),
+        )?
+        .digging,
+    );
+    if c.soil_shape != current_shape {
+        anyhow::bail!(
+            "the run cache was made with soil shape '{}' and this twin has '{current_shape}': \
+             re-run `twin gap sweep` before `--rerun`",
+            c.soil_shape
+        );
+    }
     let opts = SteadyOptions {
         window_travel_m: c.window_travel_m,
         ..SteadyOptions::default()
