@@ -38,10 +38,10 @@ pub struct FieldCalArgs {
     #[arg(default_value = "data/field/clay_training.csv")]
     pub field: PathBuf,
     /// Amplitude range of the design, m (LOW:HIGH).
-    #[arg(long, default_value = "0.011:0.018")]
+    #[arg(long, default_value = "0.006:0.018")]
     pub amplitude: String,
     /// Cohesion-scale range of the design (LOW:HIGH).
-    #[arg(long, default_value = "1:3")]
+    #[arg(long, default_value = "2:8")]
     pub cohesion_scale: String,
     /// Directory caching the DEM runs.
     #[arg(long, default_value = "docs/calibration/runs")]
