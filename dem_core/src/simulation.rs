@@ -34,6 +34,7 @@ use crate::wall::{Wall, WallLoad, WallShape};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
+use wide::CmpGt;
 
 type Vec3 = Vector3<f64>;
 
@@ -101,6 +102,35 @@ pub struct Stats {
     pub pair_contacts: usize,
     /// Wall contacts active in the last step.
     pub wall_contacts: usize,
+}
+
+/// What [`Simulation::run_with`] shows after each step: the time, the counters and the
+/// walls, not the particles (their positions may already be a drift ahead).
+#[derive(Debug)]
+pub struct StepView<'a> {
+    sim: &'a Simulation,
+}
+
+impl StepView<'_> {
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.sim.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.sim.step
+    }
+
+    /// Load on wall `k` during the step.
+    pub fn wall_load(&self, k: usize) -> WallLoad {
+        self.sim.walls[k].load
+    }
+
+    /// Engine counters.
+    pub fn stats(&self) -> Stats {
+        self.sim.stats()
+    }
 }
 
 /// Energy budget of the system.
@@ -383,7 +413,7 @@ impl SimulationBuilder {
         }
         sim.check_resolution(self.impact_velocity);
         sim.rebuild()?;
-        sim.compute_forces(None);
+        sim.compute_forces(None, false);
         Ok(sim)
     }
 }
@@ -771,20 +801,47 @@ impl Simulation {
 
     /// Takes `n` steps.
     pub fn run(&mut self, n: u64) -> Result<(), SimError> {
-        for _ in 0..n {
-            self.step()?;
+        self.run_with(n, |_| {})
+    }
+
+    /// Takes `n` steps, calling `each` after every one with a view of what the step did to
+    /// the walls. Between two of these steps the particle state is not shown: the closing
+    /// half kick of one step and the opening half kick and drift of the next run in one pass
+    /// over the particles (the same operations in the same order as [`Simulation::step`],
+    /// so the same results), and the particles are synchronised again when `run_with`
+    /// returns.
+    pub fn run_with(
+        &mut self,
+        n: u64,
+        mut each: impl FnMut(&StepView<'_>),
+    ) -> Result<(), SimError> {
+        let mut drifted = None;
+        for s in 0..n {
+            let max_d2 = match drifted.take() {
+                Some(d) => d,
+                None => self.kick_drift(),
+            };
+            drifted = self.advance(max_d2, s + 1 < n)?;
+            each(&StepView { sim: self });
         }
         Ok(())
     }
 
     /// One velocity-Verlet step.
     pub fn step(&mut self) -> Result<(), SimError> {
+        let max_d2 = self.kick_drift();
+        self.advance(max_d2, false)?;
+        Ok(())
+    }
+
+    /// The opening half kick and the drift; returns the largest squared displacement since
+    /// the last neighbour build.
+    fn kick_drift(&mut self) -> f64 {
         let dt = self.dt;
         let half = 0.5 * dt;
         let p = &mut self.particles;
         let ref_pos = &self.ref_pos;
-        let max_d2 = p
-            .pos
+        p.pos
             .par_iter_mut()
             .zip(p.vel.par_iter_mut())
             .zip(p.omega.par_iter_mut())
@@ -800,7 +857,15 @@ impl Simulation {
                 *x += *v * dt;
                 (*x - x0).norm_squared()
             })
-            .reduce(|| 0.0, f64::max);
+            .reduce(|| 0.0, f64::max)
+    }
+
+    /// The rest of a step after the drift: walls, neighbour lists, forces and the closing
+    /// half kick. With `fuse`, the next step's opening half kick and drift too; then returns
+    /// its largest squared displacement.
+    fn advance(&mut self, max_d2: f64, fuse: bool) -> Result<Option<f64>, SimError> {
+        let dt = self.dt;
+        let half = 0.5 * dt;
         self.time = (self.step + 1) as f64 * dt;
         self.step += 1;
         for w in &mut self.walls {
@@ -823,8 +888,7 @@ impl Simulation {
             self.rebuild_wall_candidates();
             self.stats.wall_rebuilds += 1;
         }
-        self.compute_forces(Some(half));
-        Ok(())
+        Ok(self.compute_forces(Some(half), fuse))
     }
 
     fn non_finite_particle(&self) -> NeighborError {
@@ -1059,12 +1123,14 @@ impl Simulation {
     }
 
     /// Forces and torques of the current configuration; with `kick`, also the closing
-    /// half-step velocity update (fused into the same pass over the particles).
+    /// half-step velocity update (fused into the same pass over the particles), and with
+    /// `drift` as well the next step's opening half kick and drift, returning the largest
+    /// squared displacement since the last neighbour build.
     ///
     /// One parallel region computes the pair and the wall contacts side by side, a second
     /// one sums each particle's forces (its own pairs, its wall contacts, its partners'
     /// shares, gravity; in that order) next to the walls' loads.
-    fn compute_forces(&mut self, kick: Option<f64>) {
+    fn compute_forces(&mut self, kick: Option<f64>, drift: bool) -> Option<f64> {
         let law = self.law;
         let nwall = self.candidates.len().div_ceil(WALL_CHUNK);
         if self.wall_bufs.len() < nwall {
@@ -1153,6 +1219,9 @@ impl Simulation {
         let pl = &self.pairs;
         let g = self.gravity;
         let half = kick.unwrap_or(0.0);
+        let dt = self.dt;
+        let drift = drift && kick.is_some();
+        let ref_pos = &self.ref_pos[..];
         let (walls, shift_table, all_contacts) =
             (&mut self.walls, &self.shift_table, &self.wall_contacts);
         const GATHER: usize = 256;
@@ -1162,12 +1231,15 @@ impl Simulation {
                 .zip(p.torque.par_chunks_mut(GATHER))
                 .zip(p.vel.par_chunks_mut(GATHER))
                 .zip(p.omega.par_chunks_mut(GATHER))
+                .zip(p.pos.par_chunks_mut(GATHER))
                 .zip(p.mass.par_chunks(GATHER))
+                .zip(p.inv_mass.par_chunks(GATHER))
                 .zip(p.inv_inertia.par_chunks(GATHER))
                 .enumerate()
-                .for_each(|(chunk, (((((f, t), v), w), m), ii))| {
+                .map(|(chunk, (((((((f, t), v), w), x), m), im), ii))| {
                     let i0 = chunk * GATHER;
                     let mut wk = wall_contacts.partition_point(|c| (c.particle as usize) < i0);
+                    let mut max_d2 = 0.0f64;
                     for l in 0..f.len() {
                         let i = i0 + l;
                         let mut fs = f[l];
@@ -1191,8 +1263,17 @@ impl Simulation {
                             v[l] += fs * (half / m[l]);
                             w[l] += ts * (ii[l] * half);
                         }
+                        if drift {
+                            // The next step's `kick_drift`, operation for operation.
+                            v[l] += fs * (im[l] * half);
+                            w[l] += ts * (ii[l] * half);
+                            x[l] += v[l] * dt;
+                            max_d2 = max_d2.max((x[l] - ref_pos[i]).norm_squared());
+                        }
                     }
-                });
+                    max_d2
+                })
+                .reduce(|| 0.0, f64::max)
         };
         let loads = || {
             for w in walls.iter_mut() {
@@ -1207,7 +1288,8 @@ impl Simulation {
                 w.load.contacts += 1;
             }
         };
-        rayon::join(gather, loads);
+        let (max_d2, ()) = rayon::join(gather, loads);
+        drift.then_some(max_d2)
     }
 
     /// Parallel bonds, in bond order (sequential: bonds are few next to contacts, and a fixed
@@ -1574,19 +1656,20 @@ impl KernelUser for PairLoop<'_, '_> {
 /// Contacts gathered for the two-lane kernel, at most this many at a time.
 const BATCH: usize = 64;
 
-/// Touching pairs of a chunk with their kinematics, gathered by the scalar pass for the lane
-/// pass.
+/// Pairs of a chunk within touching distance (`|d|² < (ri + rj)²`) or touching in the last
+/// step, with what their kinematics need, gathered by the scalar pass for the lane pass (which takes the square
+/// roots and divisions two at a time).
 struct Batch {
     len: usize,
-    normal: [[f64; 3]; BATCH],
-    overlap: [f64; BATCH],
-    r_eff: [f64; BATCH],
-    m_eff: [f64; BATCH],
-    vn: [f64; BATCH],
-    vt: [[f64; 3]; BATCH],
-    omega_rel: [[f64; 3]; BATCH],
-    li: [f64; BATCH],
-    lj: [f64; BATCH],
+    d: [[f64; 3]; BATCH],
+    dist2: [f64; BATCH],
+    ri: [f64; BATCH],
+    rj: [f64; BATCH],
+    mi: [f64; BATCH],
+    mj: [f64; BATCH],
+    dv: [[f64; 3]; BATCH],
+    wi: [[f64; 3]; BATCH],
+    wj: [[f64; 3]; BATCH],
     pair: [(u16, u16); BATCH],
     kl: [u32; BATCH],
     slot: [u32; BATCH],
@@ -1597,15 +1680,15 @@ impl Batch {
     fn new() -> Box<Self> {
         Box::new(Batch {
             len: 0,
-            normal: [[0.0; 3]; BATCH],
-            overlap: [0.0; BATCH],
-            r_eff: [0.0; BATCH],
-            m_eff: [0.0; BATCH],
-            vn: [0.0; BATCH],
-            vt: [[0.0; 3]; BATCH],
-            omega_rel: [[0.0; 3]; BATCH],
-            li: [0.0; BATCH],
-            lj: [0.0; BATCH],
+            d: [[0.0; 3]; BATCH],
+            dist2: [0.0; BATCH],
+            ri: [0.0; BATCH],
+            rj: [0.0; BATCH],
+            mi: [0.0; BATCH],
+            mj: [0.0; BATCH],
+            dv: [[0.0; 3]; BATCH],
+            wi: [[0.0; 3]; BATCH],
+            wj: [[0.0; 3]; BATCH],
             pair: [(0, 0); BATCH],
             kl: [0; BATCH],
             slot: [0; BATCH],
@@ -1619,16 +1702,37 @@ thread_local! {
     static BATCHES: std::cell::RefCell<Box<Batch>> = std::cell::RefCell::new(Batch::new());
 }
 
-/// [`pair_chunk`] for kernels with a two-contact form: the scalar pass finds the touching
-/// pairs and their kinematics (the same operations as `pair_chunk`), the law runs on two
-/// contacts at a time, and the sums are taken in pair order, so the results are those of
-/// `pair_chunk` bit for bit.
+/// [`pair_chunk`] for kernels with a two-contact form: the scalar pass finds the pairs within
+/// touching distance, the lane pass computes their kinematics (the same operations as
+/// `pair_chunk`) and the law two contacts at a time, and the sums are taken in pair order,
+/// so the results are those of `pair_chunk` bit for bit.
 fn pair_chunk_lanes<R: LaneRolling>(
     law: &Kernel<HertzNormal, MindlinTotal, R>,
     c: &PairContext,
     job: PairJob,
 ) -> usize {
-    BATCHES.with(|cell| pair_chunk_batched(law, c, job, &mut cell.borrow_mut()))
+    BATCHES.with(|cell| {
+        let b = &mut cell.borrow_mut();
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { pair_chunk_batched_avx2(law, c, job, b) };
+        }
+        pair_chunk_batched(law, c, job, b)
+    })
+}
+
+/// [`pair_chunk_batched`] compiled for AVX2 (three-operand VEX forms of the same SSE2
+/// operations: no fused multiply-adds, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn pair_chunk_batched_avx2<R: LaneRolling>(
+    law: &Kernel<HertzNormal, MindlinTotal, R>,
+    c: &PairContext,
+    job: PairJob,
+    b: &mut Batch,
+) -> usize {
+    pair_chunk_batched(law, c, job, b)
 }
 
 #[inline(always)]
@@ -1677,54 +1781,38 @@ fn pair_chunk_batched<R: LaneRolling>(
             let rj = radius[j];
             let dist2 = d.norm_squared();
             let rs = ri + rj;
-            let touching = dist2 < rs * rs && {
-                let dist = dist2.sqrt();
-                let overlap = rs - dist;
-                if overlap > 0.0 {
-                    let nrm = d * (1.0 / dist);
-                    let r_eff = ri * rj / rs;
-                    let li_ = ri - 0.5 * overlap;
-                    let lj = rj - 0.5 * overlap;
-                    let wj = omega[j];
-                    let vrel = vi - vel[j] - (wi * li_ + wj * lj).cross(&nrm);
-                    let vn = vrel.dot(&nrm);
-                    let mj = mass[j];
-                    let e = b.len;
-                    b.normal[e] = nrm.into();
-                    b.overlap[e] = overlap;
-                    b.r_eff[e] = r_eff;
-                    b.m_eff[e] = mi * mj / (mi + mj);
-                    b.vn[e] = vn;
-                    b.vt[e] = (vrel - nrm * vn).into();
-                    b.omega_rel[e] = (wi - wj).into();
-                    b.li[e] = li_;
-                    b.lj[e] = lj;
-                    b.pair[e] = (mati, material[j]);
-                    b.kl[e] = kl as u32;
-                    b.slot[e] = slot as u32;
-                    b.owner[e] = li as u32;
-                    b.len += 1;
-                }
-                overlap > 0.0
-            };
-            if !touching {
-                if hist.steps(kl) != 0 {
-                    end_contact(&mut hist, kl, c.short);
-                    store_share(&c.shares[slot], Vec3::zeros(), Vec3::zeros());
-                }
-                continue;
-            }
-            count += 1;
+            // Every candidate is written to the next free entry, which a pair keeps when it
+            // is within touching distance or touched in the last step (the lane pass ends
+            // such a contact): no hard-to-predict branch. (There is always a free entry: the
+            // batch is flushed when it fills.)
+            let keep = (dist2 < rs * rs) as usize | (hist.steps(kl) != 0) as usize;
+            let e = b.len;
+            b.d[e] = d.into();
+            b.dist2[e] = dist2;
+            b.ri[e] = ri;
+            b.rj[e] = rj;
+            b.mi[e] = mi;
+            b.mj[e] = mass[j];
+            b.dv[e] = (vi - vel[j]).into();
+            b.wi[e] = wi.into();
+            b.wj[e] = omega[j].into();
+            b.pair[e] = (mati, material[j]);
+            b.kl[e] = kl as u32;
+            b.slot[e] = slot as u32;
+            b.owner[e] = li as u32;
+            b.len = e + keep;
             if b.len == BATCH {
-                flush_lanes(law, c, b, &mut hist, force, torque);
+                count += flush_lanes(law, c, b, &mut hist, force, torque);
             }
         }
     }
-    flush_lanes(law, c, b, &mut hist, force, torque);
+    count += flush_lanes(law, c, b, &mut hist, force, torque);
     count
 }
 
-/// Evaluates the batched contacts two at a time, then adds them up in batch (= pair) order.
+/// Evaluates the batched pairs two at a time, then adds up the touching ones in batch
+/// (= pair) order; a pair whose overlap is zero or less ends its contact, as in
+/// `pair_chunk`. Returns the touching pairs.
 #[inline(always)]
 fn flush_lanes<R: LaneRolling>(
     law: &Kernel<HertzNormal, MindlinTotal, R>,
@@ -1733,21 +1821,40 @@ fn flush_lanes<R: LaneRolling>(
     hist: &mut HistorySlice,
     force: &mut [Vec3],
     torque: &mut [Vec3],
-) {
+) -> usize {
     let dt = F2::splat(c.dt);
+    let half = F2::splat(0.5);
+    let mut count = 0;
     let mut e = 0;
     while e < b.len {
         // An odd last contact runs in both lanes; only lane 0 is kept.
         let (a, z) = (e, (e + 1).min(b.len - 1));
         let two = |x: &[f64; BATCH]| F2::new([x[a], x[z]]);
+        let two3 = |x: &[[f64; 3]; BATCH]| V2::new(x[a], x[z]);
+        // The kinematics of `pair_chunk`, operation for operation.
+        let (ri, rj) = (two(&b.ri), two(&b.rj));
+        let dist2 = two(&b.dist2);
+        let dist = dist2.sqrt();
+        let rs = ri + rj;
+        let overlap = rs - dist;
+        // `pair_chunk`'s two tests: within touching distance, and a positive overlap.
+        let touching = ((rs * rs).cmp_gt(dist2) & overlap.cmp_gt(F2::ZERO)).move_mask();
+        let nrm = two3(&b.d).scale(F2::ONE / dist);
+        let r_eff = ri * rj / rs;
+        let li = ri - half * overlap;
+        let lj = rj - half * overlap;
+        let (wi, wj) = (two3(&b.wi), two3(&b.wj));
+        let vrel = two3(&b.dv).sub(wi.scale(li).add(wj.scale(lj)).cross(nrm));
+        let vn = vrel.dot(nrm);
+        let (mi, mj) = (two(&b.mi), two(&b.mj));
         let k = Kin2 {
-            normal: V2::new(b.normal[a], b.normal[z]),
-            overlap: two(&b.overlap),
-            r_eff: two(&b.r_eff),
-            m_eff: two(&b.m_eff),
-            vn: two(&b.vn),
-            vt: V2::new(b.vt[a], b.vt[z]),
-            omega_rel: V2::new(b.omega_rel[a], b.omega_rel[z]),
+            normal: nrm,
+            overlap,
+            r_eff,
+            m_eff: mi * mj / (mi + mj),
+            vn,
+            vt: vrel.sub(nrm.scale(vn)),
+            omega_rel: wi.sub(wj),
         };
         let pair = |q: usize| c.mats.pair(b.pair[q].0, b.pair[q].1);
         let p = Par2::new(pair(a), pair(z));
@@ -1760,9 +1867,18 @@ fn flush_lanes<R: LaneRolling>(
                 V2::zero()
             },
         };
-        let out = law.evaluate2(&k, two(&b.li), two(&b.lj), &p, &mut h, dt);
+        let out = law.evaluate2(&k, li, lj, &p, &mut h, dt);
         for (lane, q) in [a, z].into_iter().enumerate().take(z + 1 - a) {
             let kl = b.kl[q] as usize;
+            if touching & (1 << lane) == 0 {
+                // Apart, or the overlap rounds to zero or less: as in `pair_chunk`.
+                if hist.steps(kl) != 0 {
+                    end_contact(hist, kl, c.short);
+                    store_share(&c.shares[b.slot[q] as usize], Vec3::zeros(), Vec3::zeros());
+                }
+                continue;
+            }
+            count += 1;
             hist.set_tangential(kl, Vec3::from(h.tangential.lane(lane)));
             if R::SPRING {
                 hist.set_rolling(kl, Vec3::from(h.rolling.lane(lane)));
@@ -1781,6 +1897,7 @@ fn flush_lanes<R: LaneRolling>(
         e += 2;
     }
     b.len = 0;
+    count
 }
 
 /// Forces of the pairs owned by one chunk of particles.

@@ -145,21 +145,21 @@ fn worker(a: &BenchArgs) -> Result<Record> {
         let mut fx = Vec::new();
         let mut fz = Vec::new();
         let t0 = Instant::now();
-        let mut wall_s = 0.0;
-        let mut rebuilds_timed = 0;
         let total = if physics { a.physics_steps } else { a.steps };
-        for s in 0..total {
-            sim.step()?;
-            if s + 1 == a.steps {
-                wall_s = t0.elapsed().as_secs_f64();
-                rebuilds_timed = sim.stats().rebuilds;
-            }
+        // The timed steps, then the rest of the physics run; only the blade load is read
+        // between steps, so the engine may fuse one step's closing kick with the next one's
+        // opening kick and drift (`Simulation::run_with`).
+        let mut record = |v: &dem_core::simulation::StepView<'_>| {
             if let Some(b) = blade {
-                let f = sim.wall_load(b).force;
+                let f = v.wall_load(b).force;
                 fx.push(f.x);
                 fz.push(f.z);
             }
-        }
+        };
+        sim.run_with(a.steps.min(total), &mut record)?;
+        let wall_s = t0.elapsed().as_secs_f64();
+        let rebuilds_timed = sim.stats().rebuilds;
+        sim.run_with(total.saturating_sub(a.steps), &mut record)?;
         let st = sim.stats();
         let mut r = Record {
             case,

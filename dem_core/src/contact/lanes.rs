@@ -65,7 +65,7 @@ impl V2 {
     }
 
     #[inline(always)]
-    fn dot(self, o: V2) -> F2 {
+    pub(crate) fn dot(self, o: V2) -> F2 {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
 
@@ -86,7 +86,7 @@ impl V2 {
     }
 
     #[inline(always)]
-    fn scale(self, s: F2) -> V2 {
+    pub(crate) fn scale(self, s: F2) -> V2 {
         V2 {
             x: self.x * s,
             y: self.y * s,
@@ -95,7 +95,7 @@ impl V2 {
     }
 
     #[inline(always)]
-    fn add(self, o: V2) -> V2 {
+    pub(crate) fn add(self, o: V2) -> V2 {
         V2 {
             x: self.x + o.x,
             y: self.y + o.y,
@@ -104,7 +104,7 @@ impl V2 {
     }
 
     #[inline(always)]
-    fn sub(self, o: V2) -> V2 {
+    pub(crate) fn sub(self, o: V2) -> V2 {
         V2 {
             x: self.x - o.x,
             y: self.y - o.y,
@@ -123,7 +123,7 @@ impl V2 {
 
     /// `self × b`, nalgebra's formula.
     #[inline(always)]
-    fn cross(self, b: V2) -> V2 {
+    pub(crate) fn cross(self, b: V2) -> V2 {
         V2 {
             x: self.y * b.z - self.z * b.y,
             y: self.z * b.x - self.x * b.z,
@@ -225,8 +225,13 @@ impl LaneRolling for ElasticPlasticRolling {
         let m = h.tangential_part(k.normal).add(w.scale(kr * dt));
         let limit = p.rolling_friction * k.r_eff * load;
         let m2 = m.norm_squared();
-        let capped = m.scale(limit / m2.sqrt());
-        let m = V2::blend(m2.cmp_gt(limit * limit), capped, m);
+        let cap = m2.cmp_gt(limit * limit);
+        // The cap (a square root and a division) only where a lane exceeds it.
+        let m = if cap.any() {
+            V2::blend(cap, m.scale(limit / m2.sqrt()), m)
+        } else {
+            m
+        };
         *h = m;
         m.neg()
     }
@@ -251,25 +256,37 @@ impl<R: LaneRolling> Kernel<HertzNormal, MindlinTotal, R> {
         let load = fn_.abs();
         // Mindlin, total form (`MindlinTotal::force`).
         let st = F2::splat(8.0) * p.shear_eff * a;
-        let gamma_t = c * p.beta * (st * k.m_eff).sqrt();
         let limit = p.friction * load;
         let xi = h.tangential.tangential_part(k.normal).add(k.vt.scale(dt));
         let spring = xi.scale(neg(st));
         let s2 = spring.norm_squared();
         let slip = s2.cmp_gt(limit * limit);
-        let ft_slip = spring.scale(limit / s2.sqrt());
-        let xi_slip = V2::blend(
-            st.cmp_gt(F2::ZERO),
-            V2 {
-                x: neg(ft_slip.x) / st,
-                y: neg(ft_slip.y) / st,
-                z: neg(ft_slip.z) / st,
-            },
-            V2::zero(),
-        );
-        let ft_stick = spring.sub(k.vt.scale(gamma_t));
-        let ft = V2::blend(slip, ft_slip, ft_stick);
-        h.tangential = V2::blend(slip, xi_slip, xi);
+        // The sticking force (its damping needs a square root) unless both lanes slide.
+        let ft_stick = if slip.all() {
+            V2::zero()
+        } else {
+            let gamma_t = c * p.beta * (st * k.m_eff).sqrt();
+            spring.sub(k.vt.scale(gamma_t))
+        };
+        // The sliding branch (a square root and four divisions) only where a lane slides:
+        // the blends below pick the sticking values in both lanes otherwise.
+        let ft = if slip.any() {
+            let ft_slip = spring.scale(limit / s2.sqrt());
+            let xi_slip = V2::blend(
+                st.cmp_gt(F2::ZERO),
+                V2 {
+                    x: neg(ft_slip.x) / st,
+                    y: neg(ft_slip.y) / st,
+                    z: neg(ft_slip.z) / st,
+                },
+                V2::zero(),
+            );
+            h.tangential = V2::blend(slip, xi_slip, xi);
+            V2::blend(slip, ft_slip, ft_stick)
+        } else {
+            h.tangential = xi;
+            ft_stick
+        };
         let rt = self.rolling.torque2(k, p, load, st, &mut h.rolling, dt);
         // The pair loop's sums (`pair_chunk`).
         let arm = k.normal.cross(ft);
