@@ -1225,6 +1225,17 @@ impl Simulation {
         let (walls, shift_table, all_contacts) =
             (&mut self.walls, &self.shift_table, &self.wall_contacts);
         const GATHER: usize = 256;
+        let gctx = GatherContext {
+            wall_contacts,
+            rev_start: &pl.rev_start,
+            shares: &pl.shares,
+            ref_pos,
+            g,
+            half,
+            dt,
+            kick: kick.is_some(),
+            drift,
+        };
         let gather = || {
             p.force
                 .par_chunks_mut(GATHER)
@@ -1237,41 +1248,23 @@ impl Simulation {
                 .zip(p.inv_inertia.par_chunks(GATHER))
                 .enumerate()
                 .map(|(chunk, (((((((f, t), v), w), x), m), im), ii))| {
-                    let i0 = chunk * GATHER;
-                    let mut wk = wall_contacts.partition_point(|c| (c.particle as usize) < i0);
-                    let mut max_d2 = 0.0f64;
-                    for l in 0..f.len() {
-                        let i = i0 + l;
-                        let mut fs = f[l];
-                        let mut ts = t[l];
-                        while wk < wall_contacts.len() && wall_contacts[wk].particle as usize == i {
-                            fs += wall_contacts[wk].force;
-                            ts += wall_contacts[wk].torque;
-                            wk += 1;
-                        }
-                        let shares =
-                            &pl.shares[pl.rev_start[i] as usize..pl.rev_start[i + 1] as usize];
-                        for o in shares {
-                            let v = |c: usize| f64::from_bits(o[c].load(Ordering::Relaxed));
-                            fs += Vec3::new(v(0), v(1), v(2));
-                            ts += Vec3::new(v(3), v(4), v(5));
-                        }
-                        fs += g * m[l];
-                        f[l] = fs;
-                        t[l] = ts;
-                        if kick.is_some() {
-                            v[l] += fs * (half / m[l]);
-                            w[l] += ts * (ii[l] * half);
-                        }
-                        if drift {
-                            // The next step's `kick_drift`, operation for operation.
-                            v[l] += fs * (im[l] * half);
-                            w[l] += ts * (ii[l] * half);
-                            x[l] += v[l] * dt;
-                            max_d2 = max_d2.max((x[l] - ref_pos[i]).norm_squared());
-                        }
+                    let job = GatherJob {
+                        i0: chunk * GATHER,
+                        f,
+                        t,
+                        v,
+                        w,
+                        x,
+                        m,
+                        im,
+                        ii,
+                    };
+                    #[cfg(target_arch = "x86_64")]
+                    if std::arch::is_x86_feature_detected!("avx2") {
+                        // SAFETY: the CPU has AVX2, checked just above.
+                        return unsafe { gather_chunk_avx2(&gctx, job) };
                     }
-                    max_d2
+                    gather_chunk(&gctx, job)
                 })
                 .reduce(|| 0.0, f64::max)
         };
@@ -1389,6 +1382,91 @@ impl Simulation {
         }
         e
     }
+}
+
+/// What the per-particle sums read.
+struct GatherContext<'a> {
+    wall_contacts: &'a [WallContact],
+    rev_start: &'a [u32],
+    shares: &'a [PartnerShare],
+    ref_pos: &'a [Vec3],
+    g: Vec3,
+    half: f64,
+    dt: f64,
+    kick: bool,
+    drift: bool,
+}
+
+/// One chunk of particles for the sums, from particle `i0` on.
+struct GatherJob<'a> {
+    i0: usize,
+    f: &'a mut [Vec3],
+    t: &'a mut [Vec3],
+    v: &'a mut [Vec3],
+    w: &'a mut [Vec3],
+    x: &'a mut [Vec3],
+    m: &'a [f64],
+    im: &'a [f64],
+    ii: &'a [f64],
+}
+
+/// [`gather_chunk`] compiled for AVX2 (VEX forms of the same operations, same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn gather_chunk_avx2(c: &GatherContext, job: GatherJob) -> f64 {
+    gather_chunk(c, job)
+}
+
+/// Each particle's sum (its own pairs, its wall contacts, its partners' shares, gravity; in
+/// that order), the closing half kick, and with `drift` the next step's opening half kick
+/// and drift; returns the chunk's largest squared displacement since the last build.
+#[inline(always)]
+fn gather_chunk(c: &GatherContext, job: GatherJob) -> f64 {
+    let GatherJob {
+        i0,
+        f,
+        t,
+        v,
+        w,
+        x,
+        m,
+        im,
+        ii,
+    } = job;
+    let (wall_contacts, half, dt) = (c.wall_contacts, c.half, c.dt);
+    let mut wk = wall_contacts.partition_point(|c| (c.particle as usize) < i0);
+    let mut max_d2 = 0.0f64;
+    for l in 0..f.len() {
+        let i = i0 + l;
+        let mut fs = f[l];
+        let mut ts = t[l];
+        while wk < wall_contacts.len() && wall_contacts[wk].particle as usize == i {
+            fs += wall_contacts[wk].force;
+            ts += wall_contacts[wk].torque;
+            wk += 1;
+        }
+        let shares = &c.shares[c.rev_start[i] as usize..c.rev_start[i + 1] as usize];
+        for o in shares {
+            let v = |c: usize| f64::from_bits(o[c].load(Ordering::Relaxed));
+            fs += Vec3::new(v(0), v(1), v(2));
+            ts += Vec3::new(v(3), v(4), v(5));
+        }
+        fs += c.g * m[l];
+        f[l] = fs;
+        t[l] = ts;
+        if c.kick {
+            v[l] += fs * (half / m[l]);
+            w[l] += ts * (ii[l] * half);
+        }
+        if c.drift {
+            // The next step's `kick_drift`, operation for operation.
+            v[l] += fs * (im[l] * half);
+            w[l] += ts * (ii[l] * half);
+            x[l] += v[l] * dt;
+            max_d2 = max_d2.max((x[l] - c.ref_pos[i]).norm_squared());
+        }
+    }
+    max_d2
 }
 
 /// Wall candidates per parallel job.
