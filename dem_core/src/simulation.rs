@@ -16,7 +16,13 @@
 //! at a time in SIMD lanes (`contact::lanes`, same operations, same bits). Each pair's owner
 //! (its lower index) sums its force in place; the partner's share goes to a slot in the
 //! partner's order, so the sum pass reads it contiguously. Pair histories are stored field
-//! by field and a law streams only the fields it uses.
+//! by field and a law streams only the fields it uses. The lane pass takes every candidate
+//! pair into its batch without a branch (keeping those within touching distance or touching
+//! in the last step) and computes the kinematics' square roots and divisions two at a time.
+//! On x86-64 CPUs with AVX2 the pair and sum passes run a copy compiled for AVX2: the same
+//! operations in VEX form (no fused multiply-adds), so the same bits on any x86-64 CPU.
+//! [`Simulation::run_with`] (and `run`) fuse the closing half kick of a step with the
+//! opening half kick and drift of the next into the sum pass, leaving two passes per step.
 
 use crate::bond::{BondKinematics, BondState, ParallelBond};
 use crate::contact::lanes::{Hist2, Kin2, Par2, F2, V2};
