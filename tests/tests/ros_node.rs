@@ -184,7 +184,10 @@ fn higher_vibration_setpoint_lowers_the_reported_draught() {
         .find(|s| f(s, "frequency_setpoint_hz") == 14.5)
         .map(|s| f(s, "stamp"))
         .expect("the 14.5 Hz setpoint never took effect");
-    assert!(t_step >= BEFORE.1, "setpoint at {t_step} s, inside the 'before' window");
+    assert!(
+        t_step >= BEFORE.1,
+        "setpoint at {t_step} s, inside the 'before' window"
+    );
     let after_w = (t_step + AFTER_STEP.0, t_step + AFTER_STEP.1);
     let (before, n0) = mean_draught(run, BEFORE);
     let (after, n1) = mean_draught(run, after_w);
