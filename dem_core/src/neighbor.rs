@@ -26,6 +26,11 @@ pub(crate) struct CellGrid {
     pub periodic: [bool; 3],
     /// Cell c holds sorted particle indices cell_start[c]..cell_start[c+1].
     pub cell_start: Vec<u32>,
+    /// Axes from the fastest-varying in the cell index to the slowest: by cell count,
+    /// fewest first, so that the cells next to a cell, and so the partners of a particle
+    /// sorted by cell, lie within a slab across the shortest two axes (about 10^3
+    /// particles for a long soil bin, where x-fastest order gives a whole layer).
+    axes: [usize; 3],
 }
 
 /// Errors of the neighbour search.
@@ -114,12 +119,15 @@ impl CellGrid {
                 });
             }
         }
+        let mut axes = [0, 1, 2];
+        axes.sort_by_key(|&a| dims[a]);
         let mut grid = Self {
             lo,
             size,
             dims,
             periodic: domain.periodic,
             cell_start: Vec::new(),
+            axes,
         };
         let cells: Vec<u32> = p.pos.par_iter().map(|x| grid.cell_of(x)).collect();
         let ncell = (dims[0] * dims[1] * dims[2]) as usize;
@@ -135,8 +143,14 @@ impl CellGrid {
 
     #[inline]
     pub fn cell_of(&self, x: &Vec3) -> u32 {
-        let (cx, cy, cz) = (self.coord(x, 0), self.coord(x, 1), self.coord(x, 2));
-        ((cz * self.dims[1] + cy) * self.dims[0] + cx) as u32
+        self.index([self.coord(x, 0), self.coord(x, 1), self.coord(x, 2)])
+    }
+
+    /// Cell index of cell coordinates inside the grid.
+    #[inline]
+    fn index(&self, c: [i64; 3]) -> u32 {
+        let [a, b, s] = self.axes;
+        ((c[s] * self.dims[b] + c[b]) * self.dims[a] + c[a]) as u32
     }
 
     /// Fills `cell_start` from the (sorted) cell index of every particle.
@@ -194,7 +208,7 @@ impl CellGrid {
                     if !ok {
                         continue;
                     }
-                    let idx = ((c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]) as u32;
+                    let idx = self.index(c);
                     // j sits in the wrapped cell; its image is shifted by +s box lengths.
                     // Distinct offsets reach distinct cells (two-cell axes list each once).
                     let cell = StencilCell {
@@ -211,12 +225,12 @@ impl CellGrid {
 
     /// Cell coordinates of a cell index.
     pub fn coords(&self, c: u32) -> (i64, i64, i64) {
-        let c = c as i64;
-        (
-            c % self.dims[0],
-            (c / self.dims[0]) % self.dims[1],
-            c / (self.dims[0] * self.dims[1]),
-        )
+        let (c, [a, b, s]) = (c as i64, self.axes);
+        let mut out = [0i64; 3];
+        out[a] = c % self.dims[a];
+        out[b] = (c / self.dims[a]) % self.dims[b];
+        out[s] = c / (self.dims[a] * self.dims[b]);
+        (out[0], out[1], out[2])
     }
 }
 
