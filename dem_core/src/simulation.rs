@@ -9,8 +9,9 @@
 //! build (compiler, CPU with other FMA behaviour) may change the last bits.
 //!
 //! # Step layout (for speed)
-//! A step is three parallel passes: the half kick and drift; the pair and wall contacts side
-//! by side; the per-particle sums with the closing half kick, next to the walls' loads. The
+//! [`Simulation::step`] is three parallel passes: the half kick and drift; the pair and wall
+//! contacts side by side; the per-particle sums with the closing half kick, next to the
+//! walls' loads. The
 //! pair pass runs the contact law resolved once per step to concrete parts
 //! (`ContactLaw::dispatch`), and for the Hertz–Mindlin laws of the benchmark two contacts
 //! at a time in SIMD lanes (`contact::lanes`, same operations, same bits). Each pair's owner
@@ -21,8 +22,17 @@
 //! in the last step) and computes the kinematics' square roots and divisions two at a time.
 //! On x86-64 CPUs with AVX2 the pair and sum passes run a copy compiled for AVX2: the same
 //! operations in VEX form (no fused multiply-adds), so the same bits on any x86-64 CPU.
-//! [`Simulation::run_with`] (and `run`) fuse the closing half kick of a step with the
-//! opening half kick and drift of the next into the sum pass, leaving two passes per step.
+//! [`Simulation::run_with`] (and `run`) take a one-pass step (without bonds): the wall
+//! contacts, then blocks of particles in parallel, each swept chunk by chunk: the chunk's
+//! pair forces, then the sums, closing half kick, and the next step's opening half kick and
+//! drift of every particle whose pairs are all done, while its data is in cache. A partner's
+//! share goes to a small per-thread ring when the partner is summed within the block, so
+//! most shares never reach memory; particles with a pair owned by another block (or far
+//! back) are summed after all blocks. New positions and velocities go to a second buffer,
+//! so the pair forces read only this step's state. Particles are ordered by cell with the
+//! longest axis slowest, which keeps a particle's partners within a slab of about 10^3
+//! particles. From 20,000 to 160,000 particles this holds the cost per particle-step where
+//! a two-pass step loses a third to memory traffic.
 
 use crate::bond::{BondKinematics, BondState, ParallelBond};
 use crate::contact::lanes::{Hist2, Kin2, Par2, F2, V2};
@@ -408,6 +418,9 @@ impl SimulationBuilder {
             stats: Stats::default(),
             short_contacts: AtomicU64::new(0),
             warnings: Vec::new(),
+            sweep: None,
+            shares_stale: true,
+            next: NextState::default(),
         };
         let r_max = sim.particles.max_radius().max(0.0);
         let nm = sim.materials.len() as u16;
@@ -440,6 +453,24 @@ fn end_contact(h: &mut HistorySlice, k: usize, short: &AtomicU64) {
         short.fetch_add(1, Ordering::Relaxed);
     }
     h.reset(k);
+}
+
+/// Marks a share slot that lives in the block's ring ([`SweepPlan::dest`]).
+const RING_SLOT: u32 = 1 << 31;
+
+/// Where pair slot `slot` is written: the shared array, or (flagged [`RING_SLOT`], in the
+/// one-pass step) the block's ring.
+#[inline(always)]
+fn share_at<'a>(
+    shares: &'a [PartnerShare],
+    ring: &'a [PartnerShare],
+    slot: u32,
+) -> &'a PartnerShare {
+    if slot & RING_SLOT != 0 {
+        &ring[slot as usize & (ring.len() - 1)]
+    } else {
+        &shares[slot as usize]
+    }
 }
 
 #[inline(always)]
@@ -532,6 +563,15 @@ pub struct Simulation {
     stats: Stats,
     short_contacts: AtomicU64,
     warnings: Vec<String>,
+    /// The blocks of the one-pass step ([`Simulation::sweep_step`]) for the current pair
+    /// lists and thread count; made again after each neighbour build.
+    sweep: Option<SweepPlan>,
+    /// The two-pass step has run since the shared share array was last cleared of the ring
+    /// pairs' slots.
+    shares_stale: bool,
+    /// The next positions, velocities and spins written by the one-pass step (swapped in
+    /// at its end, so the pair forces read only this step's state while it runs).
+    next: NextState,
 }
 
 impl Simulation {
@@ -914,6 +954,7 @@ impl Simulation {
     /// carries every live contact's history over.
     fn rebuild(&mut self) -> Result<(), SimError> {
         self.stats.rebuilds += 1;
+        self.sweep = None;
         let n = self.particles.len();
         for x in self.particles.pos.iter_mut() {
             self.domain.wrap(x);
@@ -1137,6 +1178,10 @@ impl Simulation {
     /// one sums each particle's forces (its own pairs, its wall contacts, its partners'
     /// shares, gravity; in that order) next to the walls' loads.
     fn compute_forces(&mut self, kick: Option<f64>, drift: bool) -> Option<f64> {
+        if let (Some(half), true, true) = (kick, drift, self.bonds.is_empty()) {
+            return Some(self.sweep_step(half));
+        }
+        self.shares_stale = true;
         let law = self.law;
         let nwall = self.candidates.len().div_ceil(WALL_CHUNK);
         if self.wall_bufs.len() < nwall {
@@ -1177,6 +1222,7 @@ impl Simulation {
             hist: pl.hist.slice_mut(),
             force: &mut force[..],
             torque: &mut torque[..],
+            ring: &[],
         };
         let wctx = WallContext {
             pos,
@@ -1274,21 +1320,157 @@ impl Simulation {
                 })
                 .reduce(|| 0.0, f64::max)
         };
-        let loads = || {
-            for w in walls.iter_mut() {
-                w.load = WallLoad::default();
-            }
-            for c in all_contacts {
-                let w = &mut walls[c.wall as usize];
-                // The wall sees the contact at its own (unshifted) location.
-                let r = c.point - shift_table[c.shift as usize] - w.state.origin;
-                w.load.force -= c.force;
-                w.load.torque += r.cross(&(-c.force));
-                w.load.contacts += 1;
-            }
-        };
+        let loads = || sum_wall_loads(walls, all_contacts, shift_table);
         let (max_d2, ()) = rayon::join(gather, loads);
         drift.then_some(max_d2)
+    }
+
+    /// A step's forces, closing half kick and the next step's opening half kick and drift in
+    /// one pass over the particles (no bonds): the wall contacts first, then per block of
+    /// particles the pair forces chunk by chunk, each particle summed, kicked and drifted as
+    /// soon as its last pair is done, while its data is still in cache; particles with a
+    /// pair owned by an earlier block are done after all blocks. The same operations in the
+    /// same order as `compute_forces`, so the same bits; returns the largest squared
+    /// displacement since the last build.
+    fn sweep_step(&mut self, half: f64) -> f64 {
+        let law = self.law;
+        let n = self.particles.len();
+        let threads = rayon::current_num_threads();
+        let m = self.pairs.j.len();
+        if !self
+            .sweep
+            .as_ref()
+            .is_some_and(|s| s.threads == threads && s.ready.len() == n && s.pairs == m)
+        {
+            self.sweep = Some(SweepPlan::new(&self.pairs, n, threads));
+            self.shares_stale = true;
+        }
+        if std::mem::take(&mut self.shares_stale) {
+            // Ring pairs do not write the shared array, so it must hold their zero (apart)
+            // for the two-pass step; touching pairs are written before they are read.
+            let (plan, pl) = (self.sweep.as_ref().expect("made above"), &self.pairs);
+            plan.dest.par_iter().with_min_len(4096).for_each(|&d| {
+                if d & RING_SLOT != 0 {
+                    store_share(
+                        &pl.shares[(d & !RING_SLOT) as usize],
+                        Vec3::zeros(),
+                        Vec3::zeros(),
+                    );
+                }
+            });
+        }
+        let nwall = self.candidates.len().div_ceil(WALL_CHUNK);
+        if self.wall_bufs.len() < nwall {
+            self.wall_bufs.resize_with(nwall, Default::default);
+        }
+        let p = &self.particles;
+        let wctx = WallContext {
+            pos: &p.pos,
+            vel: &p.vel,
+            omega: &p.omega,
+            radius: &p.radius,
+            mass: &p.mass,
+            material: &p.material,
+            mats: &self.materials,
+            shift_table: &self.shift_table,
+            dt: self.dt,
+            short: &self.short_contacts,
+            walls: &self.walls,
+            max_gap: self.max_gap,
+            old: &self.wall_contacts,
+            tris: &self.candidate_tris,
+            candidates: &self.candidates,
+        };
+        law.dispatch(WallLoop {
+            ctx: &wctx,
+            bufs: &mut self.wall_bufs[..nwall],
+        });
+        let mut results = std::mem::take(&mut self.wall_results);
+        results.clear();
+        for b in &self.wall_bufs[..nwall] {
+            results.extend_from_slice(&b.out);
+        }
+        self.wall_results = std::mem::replace(&mut self.wall_contacts, results);
+        self.stats.wall_contacts = self.wall_contacts.len();
+
+        self.next.resize(n);
+        let Particles {
+            pos,
+            vel,
+            omega,
+            force,
+            torque,
+            radius,
+            mass,
+            inv_mass,
+            inv_inertia,
+            material,
+            ..
+        } = &mut self.particles;
+        let pl = &mut self.pairs;
+        let plan = self.sweep.as_ref().expect("made above");
+        let ctx = PairContext {
+            pos,
+            vel,
+            omega,
+            radius,
+            mass,
+            material,
+            mats: &self.materials,
+            shift_table: &self.shift_table,
+            dt: self.dt,
+            short: &self.short_contacts,
+            start: &pl.start,
+            js: &pl.j,
+            shifts: &pl.shift,
+            rev_slot: &plan.dest,
+            shares: &pl.shares,
+        };
+        let gctx = GatherContext {
+            wall_contacts: &self.wall_contacts,
+            rev_start: &pl.rev_start,
+            shares: &pl.shares,
+            ref_pos: &self.ref_pos,
+            g: self.gravity,
+            half,
+            dt: self.dt,
+            kick: true,
+            drift: true,
+        };
+        let NextState {
+            pos: next_pos,
+            vel: next_vel,
+            omega: next_omega,
+        } = &mut self.next;
+        let sweep = Sweep {
+            ctx: &ctx,
+            gather: &gctx,
+            state: SweptState {
+                pos,
+                vel,
+                omega,
+                mass,
+                inv_mass,
+                inv_inertia,
+            },
+            plan,
+            hist: pl.hist.slice_mut(),
+            force,
+            torque,
+            next: [next_pos, next_vel, next_omega],
+        };
+        let (walls, shift_table, contacts) =
+            (&mut self.walls, &self.shift_table, &self.wall_contacts);
+        let ((active, max_d2), ()) = rayon::join(
+            || law.dispatch(sweep),
+            || sum_wall_loads(walls, contacts, shift_table),
+        );
+        self.stats.pair_contacts = active;
+        let (p, next) = (&mut self.particles, &mut self.next);
+        std::mem::swap(&mut p.pos, &mut next.pos);
+        std::mem::swap(&mut p.vel, &mut next.vel);
+        std::mem::swap(&mut p.omega, &mut next.omega);
+        max_d2
     }
 
     /// Parallel bonds, in bond order (sequential: bonds are few next to contacts, and a fixed
@@ -1473,6 +1655,21 @@ fn gather_chunk(c: &GatherContext, job: GatherJob) -> f64 {
         }
     }
     max_d2
+}
+
+/// Each wall's load: the sum of its contacts' reactions, seen at its own location.
+fn sum_wall_loads(walls: &mut [Wall], contacts: &[WallContact], shift_table: &[Vec3; 27]) {
+    for w in walls.iter_mut() {
+        w.load = WallLoad::default();
+    }
+    for c in contacts {
+        let w = &mut walls[c.wall as usize];
+        // The wall sees the contact at its own (unshifted) location.
+        let r = c.point - shift_table[c.shift as usize] - w.state.origin;
+        w.load.force -= c.force;
+        w.load.torque += r.cross(&(-c.force));
+        w.load.contacts += 1;
+    }
 }
 
 /// Wall candidates per parallel job.
@@ -1668,6 +1865,8 @@ struct PairJob<'a> {
     hist: HistorySlice<'a>,
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
+    /// The block's share ring (one-pass step), else empty.
+    ring: &'a [PartnerShare],
 }
 
 /// The pair loop over all chunks, run with the resolved kernel; returns the active contacts.
@@ -1692,6 +1891,7 @@ fn split_jobs(c: &PairContext, job: PairJob, leaf: &(impl Fn(PairJob) -> usize +
         hist,
         force,
         torque,
+        ring,
     } = job;
     let len = (c.start[i0 + mid] - c.start[i0]) as usize;
     let (h0, h1) = hist.split_at(len);
@@ -1704,6 +1904,7 @@ fn split_jobs(c: &PairContext, job: PairJob, leaf: &(impl Fn(PairJob) -> usize +
                 hist: h0,
                 force: f0,
                 torque: t0,
+                ring,
             };
             split_jobs(c, job, leaf)
         },
@@ -1713,6 +1914,7 @@ fn split_jobs(c: &PairContext, job: PairJob, leaf: &(impl Fn(PairJob) -> usize +
                 hist: h1,
                 force: f1,
                 torque: t1,
+                ring,
             };
             split_jobs(c, job, leaf)
         },
@@ -1831,6 +2033,7 @@ fn pair_chunk_batched<R: LaneRolling>(
         hist,
         force,
         torque,
+        ring,
     } = job;
     let k0 = c.start[i0] as usize;
     let i1 = i0 + force.len();
@@ -1886,11 +2089,11 @@ fn pair_chunk_batched<R: LaneRolling>(
             b.owner[e] = li as u32;
             b.len = e + keep;
             if b.len == BATCH {
-                count += flush_lanes(law, c, b, &mut hist, force, torque);
+                count += flush_lanes(law, c, b, &mut hist, force, torque, ring);
             }
         }
     }
-    count += flush_lanes(law, c, b, &mut hist, force, torque);
+    count += flush_lanes(law, c, b, &mut hist, force, torque, ring);
     count
 }
 
@@ -1905,6 +2108,7 @@ fn flush_lanes<R: LaneRolling>(
     hist: &mut HistorySlice,
     force: &mut [Vec3],
     torque: &mut [Vec3],
+    ring: &[PartnerShare],
 ) -> usize {
     let dt = F2::splat(c.dt);
     let half = F2::splat(0.5);
@@ -1958,7 +2162,8 @@ fn flush_lanes<R: LaneRolling>(
                 // Apart, or the overlap rounds to zero or less: as in `pair_chunk`.
                 if hist.steps(kl) != 0 {
                     end_contact(hist, kl, c.short);
-                    store_share(&c.shares[b.slot[q] as usize], Vec3::zeros(), Vec3::zeros());
+                    let slot = share_at(c.shares, ring, b.slot[q]);
+                    store_share(slot, Vec3::zeros(), Vec3::zeros());
                 }
                 continue;
             }
@@ -1973,7 +2178,7 @@ fn flush_lanes<R: LaneRolling>(
             force[o] += f;
             torque[o] += Vec3::from(out.torque_i.lane(lane));
             store_share(
-                &c.shares[b.slot[q] as usize],
+                share_at(c.shares, ring, b.slot[q]),
                 -f,
                 Vec3::from(out.torque_j.lane(lane)),
             );
@@ -1996,6 +2201,7 @@ fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
         hist,
         force,
         torque,
+        ring,
     } = job;
     let k0 = c.start[i0] as usize;
     let i1 = i0 + force.len();
@@ -2020,7 +2226,7 @@ fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
             (start[li + 1] as usize - k0).min(m),
         );
         for kl in ks..ke {
-            let (j, shift, slot) = (js[kl] as usize, shifts[kl], slots[kl] as usize);
+            let (j, shift, slot) = (js[kl] as usize, shifts[kl], slots[kl]);
             let xj = if shift == NO_SHIFT {
                 pos[j]
             } else {
@@ -2030,11 +2236,12 @@ fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
             let rj = radius[j];
             let dist2 = d.norm_squared();
             let rs = ri + rj;
+            let slot = share_at(c.shares, ring, slot);
             let was = hist.steps(kl) != 0;
             if dist2 >= rs * rs && !law.acts_at_gap() {
                 if was {
                     end_contact(&mut hist, kl, c.short);
-                    store_share(&c.shares[slot], Vec3::zeros(), Vec3::zeros());
+                    store_share(slot, Vec3::zeros(), Vec3::zeros());
                 }
                 continue;
             }
@@ -2047,7 +2254,7 @@ fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
             if !law.is_active(overlap, &h, pp, r_eff) {
                 if was {
                     end_contact(&mut hist, kl, c.short);
-                    store_share(&c.shares[slot], Vec3::zeros(), Vec3::zeros());
+                    store_share(slot, Vec3::zeros(), Vec3::zeros());
                 }
                 continue;
             }
@@ -2072,13 +2279,423 @@ fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
             let f = nrm * cf.normal + cf.tangential;
             fsum += f;
             tsum += -arm * li_ + cf.rolling_torque;
-            store_share(&c.shares[slot], -f, -arm * lj - cf.rolling_torque);
+            store_share(slot, -f, -arm * lj - cf.rolling_torque);
             count += 1;
         }
         *fi = fsum;
         *ti = tsum;
     }
     count
+}
+
+/// Particles per block of the one-pass step, about: enough that the particles deferred to
+/// after all blocks (those with a pair owned by an earlier block, about one slab of cells)
+/// are few.
+const SWEEP_BLOCK: usize = 16_384;
+
+/// A particle whose lowest pair owner lies more than this many places before it is done
+/// after all blocks too, so that the slots in a block's ring stay few (in cache): pairs
+/// across an x-periodic seam, say.
+const SWEEP_REACH: usize = 4096;
+
+/// The next state written by the one-pass step.
+#[derive(Debug, Default)]
+struct NextState {
+    pos: Vec<Vec3>,
+    vel: Vec<Vec3>,
+    omega: Vec<Vec3>,
+}
+
+impl NextState {
+    fn resize(&mut self, n: usize) {
+        for v in [&mut self.pos, &mut self.vel, &mut self.omega] {
+            v.resize(n, Vec3::zeros());
+        }
+    }
+}
+
+/// How the one-pass step cuts the particles into blocks.
+#[derive(Debug)]
+struct SweepPlan {
+    /// Thread count it was made for.
+    threads: usize,
+    /// Pair count it was made for.
+    pairs: usize,
+    /// Block b is particles `starts[b]..starts[b + 1]`.
+    starts: Vec<u32>,
+    /// Whether a particle's pairs are all owned within its own block (and near it), so its
+    /// sum is complete when the block's sweep has passed it.
+    ready: Vec<bool>,
+    /// Per pair, where its partner's share goes: `RING_SLOT | slot` (the block's ring, in
+    /// cache: the partner is summed within the block) or the slot in the shared array.
+    dest: Vec<u32>,
+    /// Ring length, a power of two above the most partner slots in flight at a time.
+    ring: usize,
+}
+
+impl SweepPlan {
+    /// Blocks of about equal work (pairs plus particles), a few per thread (one for one
+    /// thread: nothing is deferred).
+    fn new(pl: &PairList, n: usize, threads: usize) -> Self {
+        let nb = if threads <= 1 {
+            1
+        } else {
+            threads * n.div_ceil(threads * SWEEP_BLOCK).max(2)
+        };
+        let cost = |i: usize| pl.start[i] as usize + i;
+        let total = cost(n);
+        let mut starts = vec![0u32];
+        for b in 1..nb {
+            let target = total * b / nb;
+            let (mut lo, mut hi) = (*starts.last().unwrap_or(&0) as usize, n);
+            while lo < hi {
+                let mid = (lo + hi) / 2;
+                if cost(mid) < target {
+                    lo = mid + 1;
+                } else {
+                    hi = mid;
+                }
+            }
+            starts.push(lo as u32);
+        }
+        starts.push(n as u32);
+        // A pair's owner is its lower index, so the first owner seen is the lowest.
+        let mut min_owner = vec![u32::MAX; n];
+        for i in 0..n {
+            for &j in &pl.j[pl.start[i] as usize..pl.start[i + 1] as usize] {
+                let o = &mut min_owner[j as usize];
+                if *o == u32::MAX {
+                    *o = i as u32;
+                }
+            }
+        }
+        let mut ready = vec![true; n];
+        for w in starts.windows(2) {
+            for j in w[0] as usize..w[1] as usize {
+                let o = min_owner[j];
+                ready[j] = o == u32::MAX || (o >= w[0] && j - o as usize <= SWEEP_REACH);
+            }
+        }
+        // The pairs fit the flag bit: 2^31 pairs would take some 200 GB.
+        let ringable = pl.j.len() < RING_SLOT as usize;
+        let dest: Vec<u32> =
+            pl.j.iter()
+                .zip(&pl.rev_slot)
+                .map(|(&j, &slot)| {
+                    if ringable && ready[j as usize] {
+                        slot | RING_SLOT
+                    } else {
+                        slot
+                    }
+                })
+                .collect();
+        // Ring slots in flight while a chunk a..e runs: those of ready partners not yet
+        // summed, all at or after a and at most the highest ready partner seen so far.
+        let mut span = 1usize;
+        for w in starts.windows(2) {
+            let (lo, hi) = (w[0] as usize, w[1] as usize);
+            let mut top = 0usize;
+            let mut a = lo;
+            while a < hi {
+                let e = (a + PAIR_CHUNK).min(hi);
+                for i in a..e {
+                    let (k0, k1) = (pl.start[i] as usize, pl.start[i + 1] as usize);
+                    for &j in &pl.j[k0..k1] {
+                        if ready[j as usize] {
+                            top = top.max(j as usize + 1);
+                        }
+                    }
+                }
+                let live = pl.rev_start[top.max(a)] as usize - pl.rev_start[a] as usize;
+                span = span.max(live);
+                a = e;
+            }
+        }
+        Self {
+            threads,
+            pairs: pl.j.len(),
+            starts,
+            ready,
+            dest,
+            ring: span.next_power_of_two(),
+        }
+    }
+}
+
+/// The particle state the one-pass step reads for its sums (this step's, unchanged while
+/// it runs).
+#[derive(Clone, Copy)]
+struct SweptState<'a> {
+    pos: &'a [Vec3],
+    vel: &'a [Vec3],
+    omega: &'a [Vec3],
+    mass: &'a [f64],
+    inv_mass: &'a [f64],
+    inv_inertia: &'a [f64],
+}
+
+/// The one-pass step over all blocks, run with the resolved kernel; returns the active
+/// contacts and the largest squared displacement.
+struct Sweep<'a> {
+    ctx: &'a PairContext<'a>,
+    gather: &'a GatherContext<'a>,
+    state: SweptState<'a>,
+    plan: &'a SweepPlan,
+    hist: HistorySlice<'a>,
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+    /// Next positions, velocities, spins.
+    next: [&'a mut [Vec3]; 3],
+}
+
+/// One block's share of a [`Sweep`]: its pair histories and the slices of its particles.
+struct SweepBlock<'a> {
+    lo: usize,
+    hist: Option<HistorySlice<'a>>,
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+    next: [&'a mut [Vec3]; 3],
+}
+
+impl KernelUser for Sweep<'_> {
+    type Output = (usize, f64);
+
+    fn run<N: NormalSide, T: TangentialSide, R: RollingSide>(
+        self,
+        kernel: Kernel<N, T, R>,
+    ) -> (usize, f64) {
+        let ctx = self.ctx;
+        self.execute(&|job| pair_chunk(&kernel, ctx, job))
+    }
+
+    fn run_lanes<R: LaneRolling>(
+        self,
+        kernel: Kernel<HertzNormal, MindlinTotal, R>,
+    ) -> (usize, f64) {
+        let ctx = self.ctx;
+        self.execute(&|job| pair_chunk_lanes(&kernel, ctx, job))
+    }
+}
+
+impl Sweep<'_> {
+    fn execute(self, leaf: &(impl Fn(PairJob) -> usize + Sync)) -> (usize, f64) {
+        let Sweep {
+            ctx,
+            gather,
+            state,
+            plan,
+            mut hist,
+            mut force,
+            mut torque,
+            next: [mut nx, mut nv, mut nw],
+        } = self;
+        let mut blocks = Vec::with_capacity(plan.starts.len() - 1);
+        for w in plan.starts.windows(2) {
+            let (lo, hi) = (w[0] as usize, w[1] as usize);
+            let len = hi - lo;
+            let (h0, h1) = hist.split_at((ctx.start[hi] - ctx.start[lo]) as usize);
+            hist = h1;
+            fn cut<'a>(s: &mut &'a mut [Vec3], len: usize) -> &'a mut [Vec3] {
+                let (a, b) = std::mem::take(s).split_at_mut(len);
+                *s = b;
+                a
+            }
+            blocks.push(SweepBlock {
+                lo,
+                hist: Some(h0),
+                force: cut(&mut force, len),
+                torque: cut(&mut torque, len),
+                next: [cut(&mut nx, len), cut(&mut nv, len), cut(&mut nw, len)],
+            });
+        }
+        let (active, swept) = blocks
+            .par_iter_mut()
+            .map(|b| {
+                RINGS.with(|cell| {
+                    let ring = &mut cell.borrow_mut();
+                    if ring.len() < plan.ring {
+                        ring.resize_with(plan.ring, Default::default);
+                    }
+                    sweep_block(ctx, gather, state, plan, b, &ring[..plan.ring], leaf)
+                })
+            })
+            .reduce(|| (0, 0.0), |x, y| (x.0 + y.0, x.1.max(y.1)));
+        let deferred = blocks
+            .par_iter_mut()
+            .map(|b| {
+                let hi = b.lo + b.force.len();
+                gather_swept_dispatch(gather, state, plan, b, b.lo, hi, None)
+            })
+            .reduce(|| 0.0, f64::max);
+        (active, swept.max(deferred))
+    }
+}
+
+thread_local! {
+    /// Each thread's share ring for the one-pass step: all zero between blocks (every slot
+    /// written in a block is read and cleared in it).
+    static RINGS: std::cell::RefCell<Vec<PartnerShare>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// One block of the one-pass step: per chunk of owners, the pair forces (the owners' sums
+/// into a chunk buffer, ready partners' shares into the ring), then the ready particles'
+/// sums, kicks and drifts; deferred particles' own sums are kept in the force array.
+fn sweep_block(
+    ctx: &PairContext,
+    gather: &GatherContext,
+    state: SweptState,
+    plan: &SweepPlan,
+    b: &mut SweepBlock,
+    ring: &[PartnerShare],
+    leaf: &impl Fn(PairJob) -> usize,
+) -> (usize, f64) {
+    let mut hist = b.hist.take().expect("one sweep per block");
+    let hi = b.lo + b.force.len();
+    let (mut active, mut d2) = (0, 0.0f64);
+    let mut own_f = [Vec3::zeros(); PAIR_CHUNK];
+    let mut own_t = [Vec3::zeros(); PAIR_CHUNK];
+    let mut a = b.lo;
+    while a < hi {
+        let e = (a + PAIR_CHUNK).min(hi);
+        let (h0, h1) = hist.split_at((ctx.start[e] - ctx.start[a]) as usize);
+        hist = h1;
+        active += leaf(PairJob {
+            i0: a,
+            hist: h0,
+            force: &mut own_f[..e - a],
+            torque: &mut own_t[..e - a],
+            ring,
+        });
+        let own = (&own_f[..e - a], &own_t[..e - a]);
+        d2 = d2.max(gather_swept_dispatch(
+            gather,
+            state,
+            plan,
+            b,
+            a,
+            e,
+            Some((own, ring)),
+        ));
+        a = e;
+    }
+    (active, d2)
+}
+
+/// The owners' sums of a chunk and the block's ring, for the ready particles' sums.
+type ChunkSums<'a> = Option<((&'a [Vec3], &'a [Vec3]), &'a [PartnerShare])>;
+
+/// [`gather_swept`] in its AVX2 build where the CPU has it.
+fn gather_swept_dispatch(
+    c: &GatherContext,
+    s: SweptState,
+    plan: &SweepPlan,
+    b: &mut SweepBlock,
+    lo: usize,
+    hi: usize,
+    chunk: ChunkSums,
+) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { gather_swept_avx2(c, s, plan, b, lo, hi, chunk) };
+    }
+    gather_swept(c, s, plan, b, lo, hi, chunk)
+}
+
+/// [`gather_swept`] compiled for AVX2 (VEX forms of the same operations, same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn gather_swept_avx2(
+    c: &GatherContext,
+    s: SweptState,
+    plan: &SweepPlan,
+    b: &mut SweepBlock,
+    lo: usize,
+    hi: usize,
+    chunk: ChunkSums,
+) -> f64 {
+    gather_swept(c, s, plan, b, lo, hi, chunk)
+}
+
+/// [`gather_chunk`] with kick and drift, writing the next velocities and positions to the
+/// block's next state (the same operations in the same order). With `chunk` (the owners'
+/// sums of `lo..hi` and the ring), for the ready particles of the chunk, the deferred ones'
+/// sums being kept for later; without, for the deferred particles of `lo..hi`. Returns the
+/// largest squared displacement.
+#[inline(always)]
+fn gather_swept(
+    c: &GatherContext,
+    s: SweptState,
+    plan: &SweepPlan,
+    b: &mut SweepBlock,
+    lo: usize,
+    hi: usize,
+    chunk: ChunkSums,
+) -> f64 {
+    let (wall_contacts, half, dt) = (c.wall_contacts, c.half, c.dt);
+    let mut wk = wall_contacts.partition_point(|c| (c.particle as usize) < lo);
+    let mut max_d2 = 0.0f64;
+    let [nx, nv, nw] = &mut b.next;
+    for i in lo..hi {
+        let l = i - b.lo;
+        let (mut fs, mut ts) = match chunk {
+            Some(((f, t), _)) => (f[i - lo], t[i - lo]),
+            None => (b.force[l], b.torque[l]),
+        };
+        if plan.ready[i] != chunk.is_some() {
+            if chunk.is_some() {
+                // Deferred: its own sum waits in the force array.
+                b.force[l] = fs;
+                b.torque[l] = ts;
+            }
+            while wk < wall_contacts.len() && wall_contacts[wk].particle as usize == i {
+                wk += 1;
+            }
+            continue;
+        }
+        while wk < wall_contacts.len() && wall_contacts[wk].particle as usize == i {
+            fs += wall_contacts[wk].force;
+            ts += wall_contacts[wk].torque;
+            wk += 1;
+        }
+        let (r0, r1) = (c.rev_start[i] as usize, c.rev_start[i + 1] as usize);
+        match chunk {
+            Some((_, ring)) => {
+                let mask = ring.len() - 1;
+                for slot in r0..r1 {
+                    let o = &ring[slot & mask];
+                    let v = |c: usize| f64::from_bits(o[c].load(Ordering::Relaxed));
+                    fs += Vec3::new(v(0), v(1), v(2));
+                    ts += Vec3::new(v(3), v(4), v(5));
+                    // Cleared for the slot's next user.
+                    store_share(o, Vec3::zeros(), Vec3::zeros());
+                }
+            }
+            None => {
+                for o in &c.shares[r0..r1] {
+                    let v = |c: usize| f64::from_bits(o[c].load(Ordering::Relaxed));
+                    fs += Vec3::new(v(0), v(1), v(2));
+                    ts += Vec3::new(v(3), v(4), v(5));
+                }
+            }
+        }
+        let m = s.mass[i];
+        fs += c.g * m;
+        let (im, ii) = (s.inv_mass[i], s.inv_inertia[i]);
+        let mut v = s.vel[i];
+        let mut w = s.omega[i];
+        v += fs * (half / m);
+        w += ts * (ii * half);
+        // The next step's `kick_drift`, operation for operation.
+        v += fs * (im * half);
+        w += ts * (ii * half);
+        let x = s.pos[i] + v * dt;
+        max_d2 = max_d2.max((x - c.ref_pos[i]).norm_squared());
+        nv[l] = v;
+        nw[l] = w;
+        nx[l] = x;
+    }
+    max_d2
 }
 
 /// Periodic images of a particle that can reach a region: (code, shift vector).

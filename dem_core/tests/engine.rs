@@ -480,3 +480,90 @@ fn collisions_across_a_periodic_boundary_match_those_inside_the_box_on_every_axi
         );
     }
 }
+
+/// A falling, x- and y-periodic cloud of 6,000 spheres on a floor, contacts starting and
+/// ending all the time: big enough for several blocks of the one-pass step and for pairs
+/// across the x seam (partners thousands of places from their owner).
+fn falling_cloud() -> Simulation {
+    let r = 0.004;
+    let (nx, ny, nz) = (100, 6, 10);
+    let s = 2.3 * r;
+    let domain = Domain {
+        lo: [0.0; 3],
+        hi: [nx as f64 * s, ny as f64 * s, 0.4],
+        periodic: [true, true, false],
+    };
+    let mut p = Vec::new();
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut rnd = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    for k in 0..nx * ny * nz {
+        let (i, j, l) = (k % nx, (k / nx) % ny, k / (nx * ny));
+        let pos = Vec3::new(
+            (i as f64 + 0.5) * s,
+            (j as f64 + 0.5) * s,
+            r + (l as f64) * s,
+        );
+        let mut q = ParticleInit::at_rest(k as u64, pos, r * (0.85 + 0.3 * rnd().abs()), 0);
+        q.vel = Vec3::new(rnd(), rnd(), rnd());
+        p.push(q);
+    }
+    let table = MaterialTable::new(vec![soil(1e7, 0.5, 0.5, 0.1)], &[]).unwrap();
+    let law = ContactLaw {
+        rolling: RollingModel::ElasticPlastic(ElasticPlasticRolling {}),
+        ..ContactLaw::default()
+    };
+    SimulationBuilder::new(table, law, domain)
+        .skin(0.001)
+        .wall(Wall::plane("floor", Vec3::zeros(), Vec3::z(), 0))
+        .particles(p)
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn one_pass_runs_equal_single_steps_bit_for_bit() {
+    // `run` takes the one-pass step (blocks, rings, deferred particles); `step` the
+    // two-pass one. Interleaved, on several thread counts, they must agree to the bit,
+    // also where contacts end while one kind of step runs and the other reads their slots.
+    let pattern = [40u64, 1, 25, 3, 30, 1];
+    let with = |threads: usize, fused: bool| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sim = falling_cloud();
+            for &n in &pattern {
+                if fused {
+                    sim.run(n).unwrap();
+                } else {
+                    for _ in 0..n {
+                        sim.step().unwrap();
+                    }
+                }
+            }
+            let st = sim.stats();
+            (snapshot(&sim), st.rebuilds, st.pair_contacts)
+        })
+    };
+    let reference = with(1, false);
+    assert!(reference.1 > 2, "the run must cross neighbour rebuilds");
+    assert!(reference.2 > 300, "only {} contacts", reference.2);
+    for threads in [1, 2, 3] {
+        let fused = with(threads, true);
+        let first = reference.0.iter().zip(&fused.0).find(|(a, b)| a != b);
+        assert!(
+            first.is_none() && reference.1 == fused.1 && reference.2 == fused.2,
+            "run() on {threads} threads differs from step(): first particle {first:?}, rebuilds {} vs {}, contacts {} vs {}",
+            reference.1,
+            fused.1,
+            reference.2,
+            fused.2
+        );
+    }
+}
