@@ -28,8 +28,8 @@
 //! drift of every particle whose pairs are all done, while its data is in cache. A partner's
 //! share goes to a small per-thread ring when the partner is summed within the block, so
 //! most shares never reach memory; particles with a pair owned by another block (or far
-//! back) are summed after all blocks. New positions and velocities go to a second buffer,
-//! so the pair forces read only this step's state. Particles are ordered by cell with the
+//! back) are summed after all blocks. Positions and velocities are advanced in place, each
+//! once no pair still to be computed reads it. Particles are ordered by cell with the
 //! longest axis slowest, which keeps a particle's partners within a slab of about 10^3
 //! particles. From 20,000 to 160,000 particles this holds the cost per particle-step where
 //! a two-pass step loses a third to memory traffic.
@@ -420,7 +420,6 @@ impl SimulationBuilder {
             warnings: Vec::new(),
             sweep: None,
             shares_stale: true,
-            next: NextState::default(),
         };
         let r_max = sim.particles.max_radius().max(0.0);
         let nm = sim.materials.len() as u16;
@@ -569,9 +568,6 @@ pub struct Simulation {
     /// The two-pass step has run since the shared share array was last cleared of the ring
     /// pairs' slots.
     shares_stale: bool,
-    /// The next positions, velocities and spins written by the one-pass step (swapped in
-    /// at its end, so the pair forces read only this step's state while it runs).
-    next: NextState,
 }
 
 impl Simulation {
@@ -1200,9 +1196,9 @@ impl Simulation {
         } = &mut self.particles;
         let pl = &mut self.pairs;
         let ctx = PairContext {
-            pos,
-            vel,
-            omega,
+            pos: Shared::from_ref(pos),
+            vel: Shared::from_ref(vel),
+            omega: Shared::from_ref(omega),
             radius,
             mass,
             material,
@@ -1393,7 +1389,6 @@ impl Simulation {
         self.wall_results = std::mem::replace(&mut self.wall_contacts, results);
         self.stats.wall_contacts = self.wall_contacts.len();
 
-        self.next.resize(n);
         let Particles {
             pos,
             vel,
@@ -1409,6 +1404,12 @@ impl Simulation {
         } = &mut self.particles;
         let pl = &mut self.pairs;
         let plan = self.sweep.as_ref().expect("made above");
+        // Written in place by the sweep, once no pair still to come reads them.
+        let (pos, vel, omega) = (
+            Shared::from_mut(pos),
+            Shared::from_mut(vel),
+            Shared::from_mut(omega),
+        );
         let ctx = PairContext {
             pos,
             vel,
@@ -1437,11 +1438,6 @@ impl Simulation {
             kick: true,
             drift: true,
         };
-        let NextState {
-            pos: next_pos,
-            vel: next_vel,
-            omega: next_omega,
-        } = &mut self.next;
         let sweep = Sweep {
             ctx: &ctx,
             gather: &gctx,
@@ -1457,7 +1453,6 @@ impl Simulation {
             hist: pl.hist.slice_mut(),
             force,
             torque,
-            next: [next_pos, next_vel, next_omega],
         };
         let (walls, shift_table, contacts) =
             (&mut self.walls, &self.shift_table, &self.wall_contacts);
@@ -1466,10 +1461,6 @@ impl Simulation {
             || sum_wall_loads(walls, contacts, shift_table),
         );
         self.stats.pair_contacts = active;
-        let (p, next) = (&mut self.particles, &mut self.next);
-        std::mem::swap(&mut p.pos, &mut next.pos);
-        std::mem::swap(&mut p.vel, &mut next.vel);
-        std::mem::swap(&mut p.omega, &mut next.omega);
         max_d2
     }
 
@@ -1840,11 +1831,52 @@ fn wall_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
     }
 }
 
+/// A particle's state as the pair loop reads it: shared between threads, and written in
+/// place by the one-pass step once no pair still to be computed reads it (see `gather_swept`).
+#[repr(transparent)]
+struct Shared<T>(std::cell::UnsafeCell<T>);
+
+// SAFETY: every write goes through `Shared::set`, whose callers guarantee that no other
+// thread reads or writes that slot meanwhile.
+unsafe impl<T: Send> Sync for Shared<T> {}
+
+impl<T: Copy> Shared<T> {
+    /// A view that may be written (through `set`) while it is shared.
+    fn from_mut(s: &mut [T]) -> &[Shared<T>] {
+        // SAFETY: `Shared<T>` is a transparent `UnsafeCell<T>`, laid out as `T`, and the
+        // exclusive borrow is held for the view's lifetime.
+        unsafe { &*(s as *mut [T] as *const [Shared<T>]) }
+    }
+
+    /// A read-only view (`set` must never be called on it).
+    fn from_ref(s: &[T]) -> &[Shared<T>] {
+        // SAFETY: as `from_mut`; nothing writes through this view.
+        unsafe { &*(s as *const [T] as *const [Shared<T>]) }
+    }
+
+    #[inline(always)]
+    fn get(&self) -> T {
+        // SAFETY: no write to this slot runs meanwhile (the contract of `set`).
+        unsafe { *self.0.get() }
+    }
+
+    /// Writes the slot.
+    ///
+    /// # Safety
+    /// No other thread may read or write this slot until the writing thread synchronises
+    /// with it (a rayon join or the end of a parallel loop).
+    #[inline(always)]
+    unsafe fn set(&self, v: T) {
+        // SAFETY: the caller's contract.
+        unsafe { *self.0.get() = v }
+    }
+}
+
 /// What the pair loop reads: particle state, pair lists and the law's constants.
 struct PairContext<'a> {
-    pos: &'a [Vec3],
-    vel: &'a [Vec3],
-    omega: &'a [Vec3],
+    pos: &'a [Shared<Vec3>],
+    vel: &'a [Shared<Vec3>],
+    omega: &'a [Shared<Vec3>],
     radius: &'a [f64],
     mass: &'a [f64],
     material: &'a [u16],
@@ -2051,8 +2083,14 @@ fn pair_chunk_batched<R: LaneRolling>(
     let mut count = 0usize;
     for li in 0..force.len() {
         let i = i0 + li;
-        let (xi, ri, vi, wi, mi, mati) =
-            (pos[i], radius[i], vel[i], omega[i], mass[i], material[i]);
+        let (xi, ri, vi, wi, mi, mati) = (
+            pos[i].get(),
+            radius[i],
+            vel[i].get(),
+            omega[i].get(),
+            mass[i],
+            material[i],
+        );
         let (ks, ke) = (
             start[li] as usize - k0,
             (start[li + 1] as usize - k0).min(m),
@@ -2060,9 +2098,9 @@ fn pair_chunk_batched<R: LaneRolling>(
         for kl in ks..ke {
             let (j, shift, slot) = (js[kl] as usize, shifts[kl], slots[kl] as usize);
             let xj = if shift == NO_SHIFT {
-                pos[j]
+                pos[j].get()
             } else {
-                pos[j] + c.shift_table[shift as usize]
+                pos[j].get() + c.shift_table[shift as usize]
             };
             let d = xi - xj;
             let rj = radius[j];
@@ -2080,9 +2118,9 @@ fn pair_chunk_batched<R: LaneRolling>(
             b.rj[e] = rj;
             b.mi[e] = mi;
             b.mj[e] = mass[j];
-            b.dv[e] = (vi - vel[j]).into();
+            b.dv[e] = (vi - vel[j].get()).into();
             b.wi[e] = wi.into();
-            b.wj[e] = omega[j].into();
+            b.wj[e] = omega[j].get().into();
             b.pair[e] = (mati, material[j]);
             b.kl[e] = kl as u32;
             b.slot[e] = slot as u32;
@@ -2217,8 +2255,14 @@ fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
     let mut count = 0usize;
     for (li, (fi, ti)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
         let i = i0 + li;
-        let (xi, ri, vi, wi, mi, mati) =
-            (pos[i], radius[i], vel[i], omega[i], mass[i], material[i]);
+        let (xi, ri, vi, wi, mi, mati) = (
+            pos[i].get(),
+            radius[i],
+            vel[i].get(),
+            omega[i].get(),
+            mass[i],
+            material[i],
+        );
         let mut fsum = Vec3::zeros();
         let mut tsum = Vec3::zeros();
         let (ks, ke) = (
@@ -2228,9 +2272,9 @@ fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
         for kl in ks..ke {
             let (j, shift, slot) = (js[kl] as usize, shifts[kl], slots[kl]);
             let xj = if shift == NO_SHIFT {
-                pos[j]
+                pos[j].get()
             } else {
-                pos[j] + c.shift_table[shift as usize]
+                pos[j].get() + c.shift_table[shift as usize]
             };
             let d = xi - xj;
             let rj = radius[j];
@@ -2260,8 +2304,8 @@ fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
             }
             let li_ = ri - 0.5 * overlap;
             let lj = rj - 0.5 * overlap;
-            let wj = omega[j];
-            let vrel = vi - vel[j] - (wi * li_ + wj * lj).cross(&nrm);
+            let wj = omega[j].get();
+            let vrel = vi - vel[j].get() - (wi * li_ + wj * lj).cross(&nrm);
             let vn = vrel.dot(&nrm);
             let mj = mass[j];
             let k_in = ContactKinematics {
@@ -2297,22 +2341,6 @@ const SWEEP_BLOCK: usize = 16_384;
 /// after all blocks too, so that the slots in a block's ring stay few (in cache): pairs
 /// across an x-periodic seam, say.
 const SWEEP_REACH: usize = 4096;
-
-/// The next state written by the one-pass step.
-#[derive(Debug, Default)]
-struct NextState {
-    pos: Vec<Vec3>,
-    vel: Vec<Vec3>,
-    omega: Vec<Vec3>,
-}
-
-impl NextState {
-    fn resize(&mut self, n: usize) {
-        for v in [&mut self.pos, &mut self.vel, &mut self.omega] {
-            v.resize(n, Vec3::zeros());
-        }
-    }
-}
 
 /// How the one-pass step cuts the particles into blocks.
 #[derive(Debug)]
@@ -2422,13 +2450,12 @@ impl SweepPlan {
     }
 }
 
-/// The particle state the one-pass step reads for its sums (this step's, unchanged while
-/// it runs).
+/// The particle state the one-pass step advances in place.
 #[derive(Clone, Copy)]
 struct SweptState<'a> {
-    pos: &'a [Vec3],
-    vel: &'a [Vec3],
-    omega: &'a [Vec3],
+    pos: &'a [Shared<Vec3>],
+    vel: &'a [Shared<Vec3>],
+    omega: &'a [Shared<Vec3>],
     mass: &'a [f64],
     inv_mass: &'a [f64],
     inv_inertia: &'a [f64],
@@ -2444,8 +2471,6 @@ struct Sweep<'a> {
     hist: HistorySlice<'a>,
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
-    /// Next positions, velocities, spins.
-    next: [&'a mut [Vec3]; 3],
 }
 
 /// One block's share of a [`Sweep`]: its pair histories and the slices of its particles.
@@ -2454,7 +2479,6 @@ struct SweepBlock<'a> {
     hist: Option<HistorySlice<'a>>,
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
-    next: [&'a mut [Vec3]; 3],
 }
 
 impl KernelUser for Sweep<'_> {
@@ -2487,7 +2511,6 @@ impl Sweep<'_> {
             mut hist,
             mut force,
             mut torque,
-            next: [mut nx, mut nv, mut nw],
         } = self;
         let mut blocks = Vec::with_capacity(plan.starts.len() - 1);
         for w in plan.starts.windows(2) {
@@ -2505,7 +2528,6 @@ impl Sweep<'_> {
                 hist: Some(h0),
                 force: cut(&mut force, len),
                 torque: cut(&mut torque, len),
-                next: [cut(&mut nx, len), cut(&mut nv, len), cut(&mut nw, len)],
             });
         }
         let (active, swept) = blocks
@@ -2617,8 +2639,8 @@ fn gather_swept_avx2(
     gather_swept(c, s, plan, b, lo, hi, chunk)
 }
 
-/// [`gather_chunk`] with kick and drift, writing the next velocities and positions to the
-/// block's next state (the same operations in the same order). With `chunk` (the owners'
+/// [`gather_chunk`] with kick and drift, advancing the particles in place (the same
+/// operations in the same order). With `chunk` (the owners'
 /// sums of `lo..hi` and the ring), for the ready particles of the chunk, the deferred ones'
 /// sums being kept for later; without, for the deferred particles of `lo..hi`. Returns the
 /// largest squared displacement.
@@ -2635,7 +2657,6 @@ fn gather_swept(
     let (wall_contacts, half, dt) = (c.wall_contacts, c.half, c.dt);
     let mut wk = wall_contacts.partition_point(|c| (c.particle as usize) < lo);
     let mut max_d2 = 0.0f64;
-    let [nx, nv, nw] = &mut b.next;
     for i in lo..hi {
         let l = i - b.lo;
         let (mut fs, mut ts) = match chunk {
@@ -2682,18 +2703,26 @@ fn gather_swept(
         let m = s.mass[i];
         fs += c.g * m;
         let (im, ii) = (s.inv_mass[i], s.inv_inertia[i]);
-        let mut v = s.vel[i];
-        let mut w = s.omega[i];
+        let mut v = s.vel[i].get();
+        let mut w = s.omega[i].get();
         v += fs * (half / m);
         w += ts * (ii * half);
         // The next step's `kick_drift`, operation for operation.
         v += fs * (im * half);
         w += ts * (ii * half);
-        let x = s.pos[i] + v * dt;
+        let x = s.pos[i].get() + v * dt;
         max_d2 = max_d2.max((x - c.ref_pos[i]).norm_squared());
-        nv[l] = v;
-        nw[l] = w;
-        nx[l] = x;
+        // SAFETY: no pair still to be computed in this step reads particle i, and no other
+        // thread touches it until the sweep's parallel loop ends: a ready particle's pairs
+        // are all owned within its block at or before its chunk (the block's thread computed
+        // them already), and no other block has a pair with it; a deferred particle is
+        // written only after every block's pairs are done. The sums of the phase after the
+        // blocks read and write their own particle only.
+        unsafe {
+            s.vel[i].set(v);
+            s.omega[i].set(w);
+            s.pos[i].set(x);
+        }
     }
     max_d2
 }
