@@ -89,6 +89,19 @@ impl Effect {
         }
     }
 
+    /// Physical sign of the DEM-derived column (∂ draught / ∂ magnitude), for the effects
+    /// whose column comes from DEM runs: digging deeper and stronger soil raise draught
+    /// (Reece / McKyes: between linear and quadratic in depth, linear in cohesion), less
+    /// soil–steel friction lowers it. `None`: the column is analytic and right by
+    /// construction.
+    pub fn expected_sign(self) -> Option<f64> {
+        match self {
+            Effect::DepthOffset | Effect::SoilStrength => Some(1.0),
+            Effect::FrictionReduction => Some(-1.0),
+            _ => None,
+        }
+    }
+
     /// Whether steady means carry any information on it (a linear filter keeps the mean).
     pub fn steady_identifiable(self) -> bool {
         self != Effect::MeasurementLag

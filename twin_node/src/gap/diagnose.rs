@@ -10,16 +10,22 @@
 //!    frequency out, leave one speed out; never random points). A model is *admissible* when
 //!    it cuts the held-out RMSE by at least [`MIN_CV_REDUCTION`], beats the twin as is by
 //!    ΔBIC > 2 and leaves no significant lack of fit (χ² below its 99 % quantile). The best
-//!    admissible single wins; a pair only with strong evidence (ΔBIC > 6 over it). No
-//!    significant gap → "none"; a gap no admissible model explains → "unexplained".
-//! 4. **Identifiability**: cosines of the columns on the observed design, the condition
-//!    number, profile likelihoods; confounded pairs with the experiment that separates them.
-//! 5. **Shrinkage**: held-out gap before and after the chosen model, fold SEs.
+//!    admissible single wins; a pair only with strong evidence (Bayes factor > 20 over it).
+//!    No significant gap → "none"; a gap no admissible model explains → "unexplained".
+//! 4. **Confidence**: every model's evidence (the GLS likelihood integrated over the prior
+//!    range of its magnitudes) gives posterior probabilities; the equally-good group is the
+//!    rest of the 95 % credible set, and an attribution is *confident* only with posterior
+//!    ≥ 0.95, no magnitude pinned on a prior bound against the data (prior–data conflict)
+//!    and a twin column of physical sign. Held-out error ranks; the posterior says how sure.
+//! 5. **Identifiability**: cosines of the columns on the observed design, the condition
+//!    number, profile likelihoods, the smallest detectable magnitude of each effect; confounded
+//!    pairs with the experiment that separates them.
+//! 6. **Shrinkage**: held-out gap before and after the chosen model, fold SEs.
 
 use super::candidates::{separating_experiment, Effect};
 use super::emulator::{Emulator, Magnitudes};
 use super::field::{levels, FieldPoint};
-use super::linalg::{bounded_lsq, chi2_quantile, t975};
+use super::linalg::{bounded_lsq, chi2_quantile, log_evidence, t975};
 use super::{GapError, Result};
 use serde::Serialize;
 
@@ -27,6 +33,12 @@ use serde::Serialize;
 pub const MIN_CV_REDUCTION: f64 = 0.3;
 /// Cosine above which two columns are practically indistinguishable on the design.
 pub const CONFOUND_COSINE: f64 = 0.95;
+/// Posterior probability an attribution needs to be called confident (and the level of
+/// the credible set reported as the equally-good group).
+pub const CONFIDENT: f64 = 0.95;
+/// ln Bayes factor a pair needs over the best single: e³ ≈ 20, "strong" (Kass & Raftery
+/// 1995, 2 ln B > 6).
+pub const STRONG_LOG_BF: f64 = 3.0;
 /// PLC draught resolution, N.
 const QUANTUM_N: f64 = 10.0;
 
@@ -211,6 +223,9 @@ pub struct ModelScore {
     pub chi2: f64,
     /// BIC with known σ: χ² + k ln n.
     pub bic: f64,
+    /// Log marginal likelihood with the magnitudes uniform on their priors (GLS Gaussian
+    /// likelihood, constants common to all models dropped).
+    pub log_evidence: f64,
     /// Lack of fit: χ² below its 99 % quantile with n − k degrees of freedom.
     pub fits: bool,
     /// Held-out RMSE, N.
@@ -257,11 +272,22 @@ fn columns(em: &Emulator, obs: &[Obs], effects: &[Effect], idx: &[usize]) -> Vec
         .collect()
 }
 
-fn fit_on(em: &Emulator, obs: &[Obs], effects: &[Effect], idx: &[usize]) -> super::linalg::Bounded {
+/// Whitened columns and residual over `idx`.
+fn whitened(
+    em: &Emulator,
+    obs: &[Obs],
+    effects: &[Effect],
+    idx: &[usize],
+) -> (Vec<Vec<f64>>, Vec<f64>) {
     let mut cols = columns(em, obs, effects, idx);
     cols.push(idx.iter().map(|&i| obs[i].residual_n).collect());
     let mut wv = whiten(obs, idx, &cols);
     let y = wv.pop().expect("residual column");
+    (wv, y)
+}
+
+fn fit_on(em: &Emulator, obs: &[Obs], effects: &[Effect], idx: &[usize]) -> super::linalg::Bounded {
+    let (wv, y) = whitened(em, obs, effects, idx);
     let w = vec![1.0; idx.len()];
     let b: Vec<(f64, f64)> = effects.iter().map(|e| e.bounds()).collect();
     bounded_lsq(&wv, &y, &w, &b)
@@ -278,6 +304,11 @@ pub fn score_model(
     let n = obs.len();
     let all: Vec<usize> = (0..n).collect();
     let full = fit_on(em, obs, effects, &all);
+    let log_evidence = {
+        let (wv, y) = whitened(em, obs, effects, &all);
+        let b: Vec<(f64, f64)> = effects.iter().map(|e| e.bounds()).collect();
+        log_evidence(&wv, &y, &b)
+    };
     let k = effects.len();
     let mut heldout = Vec::new();
     let mut fold_rmse = Vec::new();
@@ -316,6 +347,7 @@ pub fn score_model(
         at_bound: full.at_bound,
         chi2: full.chi2,
         bic: full.chi2 + k as f64 * (n as f64).ln(),
+        log_evidence,
         fits,
         cv_rmse,
         cv_reduction: null_cv.map(|c| 1.0 - cv_rmse / c).unwrap_or(0.0),
@@ -515,6 +547,24 @@ pub struct Identifiability {
     pub profiles: Vec<Profile>,
     /// Profiles of the chosen effect with each confounder free.
     pub pair_profiles: Vec<Profile>,
+    /// Per visible effect, the smallest magnitude whose gap alone exceeds the 99 % noise
+    /// limit on this design; effects that cannot reach it within their prior are
+    /// undetectable here, and a "none" verdict says nothing about them.
+    pub detection_limits: Vec<DetectionLimit>,
+    /// DEM-derived columns whose sign contradicts the physics at most observed points: the
+    /// twin's response to that effect is not trustworthy, so no confident attribution to it.
+    pub physics_flags: Vec<(Effect, String)>,
+}
+
+/// Smallest detectable magnitude of one effect.
+#[derive(Clone, Debug, Serialize)]
+pub struct DetectionLimit {
+    /// Effect.
+    pub effect: Effect,
+    /// |magnitude| at which the effect's own gap reaches the 99 % χ² noise limit.
+    pub magnitude: f64,
+    /// Whether that magnitude lies within the prior.
+    pub within_prior: bool,
 }
 
 /// Profile of `e` with `nuisance` re-fitted at each grid value.
@@ -577,10 +627,38 @@ pub fn identifiability(
     let mut effects = Vec::new();
     let mut invisible = Vec::new();
     let mut cols = Vec::new();
+    let mut detection_limits = Vec::new();
+    let mut physics_flags = Vec::new();
+    let q99 = chi2_quantile(obs.len() as f64, 0.99);
     for &e in library {
         let raw: Vec<f64> = obs.iter().map(|o| e.column(em, o.em)).collect();
-        let c = whiten(obs, &all, &[raw]).pop().expect("one column");
+        if let Some(sign) = e.expected_sign() {
+            let nz: Vec<f64> = raw.iter().copied().filter(|x| x.abs() > 1e-9).collect();
+            let wrong = nz.iter().filter(|x| **x * sign < 0.0).count();
+            if !nz.is_empty() && 2 * wrong > nz.len() {
+                physics_flags.push((
+                    e,
+                    format!(
+                        "the twin's DEM response has the unphysical sign at {wrong} of {} points (expected {}): its fitted sign and size are not meaningful",
+                        nz.len(),
+                        if sign > 0.0 { "draught rising with the magnitude" } else { "draught falling with the magnitude" }
+                    ),
+                ));
+            }
+        }
+        let c = whiten(obs, &all, std::slice::from_ref(&raw))
+            .pop()
+            .expect("one column");
         let norm = c.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if e.steady_identifiable() && norm >= 1e-9 {
+            let (lo, hi) = e.bounds();
+            let m = q99.sqrt() / norm;
+            detection_limits.push(DetectionLimit {
+                effect: e,
+                magnitude: m,
+                within_prior: m <= lo.abs().max(hi.abs()),
+            });
+        }
         if !e.steady_identifiable() {
             invisible.push((e, "a linear load-cell filter leaves steady means unchanged: identifiable only from setpoint steps (time series)".to_string()));
         } else if norm < 1e-9 {
@@ -652,7 +730,113 @@ pub fn identifiability(
         invisible,
         profiles,
         pair_profiles,
+        detection_limits,
+        physics_flags,
     }
+}
+
+/// Posterior probability of one model.
+#[derive(Clone, Debug, Serialize)]
+pub struct ModelProbability {
+    /// Effects (empty: the twin as is).
+    pub effects: Vec<Effect>,
+    /// Posterior probability.
+    pub probability: f64,
+}
+
+fn normalise(terms: Vec<(Vec<Effect>, f64)>) -> Vec<ModelProbability> {
+    let mx = terms.iter().map(|t| t.1).fold(f64::NEG_INFINITY, f64::max);
+    let z: f64 = terms.iter().map(|t| (t.1 - mx).exp()).sum();
+    let mut out: Vec<ModelProbability> = terms
+        .into_iter()
+        .map(|(effects, l)| ModelProbability {
+            effects,
+            probability: (l - mx).exp() / z,
+        })
+        .collect();
+    out.sort_by(|a, b| b.probability.total_cmp(&a.probability));
+    out
+}
+
+/// Posterior over "the twin as is" and the single effects: evidence × prior, the prior
+/// uniform over model sizes (½ on the twin as is, ½ shared by the K effects), so a longer
+/// library does not by itself crowd out "nothing acts".
+pub fn posterior_singles(null: &ModelScore, ranking: &[ModelScore]) -> Vec<ModelProbability> {
+    let singles: Vec<&ModelScore> = ranking.iter().filter(|m| m.effects.len() == 1).collect();
+    let k = singles.len().max(1) as f64;
+    let mut terms = vec![(Vec::new(), 0.5f64.ln() + null.log_evidence)];
+    terms.extend(
+        singles
+            .iter()
+            .map(|m| (m.effects.clone(), (0.5 / k).ln() + m.log_evidence)),
+    );
+    normalise(terms)
+}
+
+/// Posterior over the twin as is, singles and pairs (⅓ of the prior on each size).
+pub fn posterior_all(null: &ModelScore, ranking: &[ModelScore]) -> Vec<ModelProbability> {
+    let count = |k: usize| {
+        ranking
+            .iter()
+            .filter(|m| m.effects.len() == k)
+            .count()
+            .max(1) as f64
+    };
+    let (k1, k2) = (count(1), count(2));
+    let third = (1.0f64 / 3.0).ln();
+    let mut terms = vec![(Vec::new(), third + null.log_evidence)];
+    terms.extend(ranking.iter().map(|m| {
+        let prior = third - if m.effects.len() == 1 { k1 } else { k2 }.ln();
+        (m.effects.clone(), prior + m.log_evidence)
+    }));
+    normalise(terms)
+}
+
+/// Smallest set of models, most probable first, holding at least `level` of the posterior.
+pub fn credible_set(post: &[ModelProbability], level: f64) -> Vec<ModelProbability> {
+    let mut acc = 0.0;
+    let mut out = Vec::new();
+    for p in post {
+        out.push(p.clone());
+        acc += p.probability;
+        if acc >= level {
+            break;
+        }
+    }
+    out
+}
+
+/// Prior–data conflict of a fitted model: a magnitude held at a prior bound while the
+/// unbounded fit is better by more than the 95 % χ² quantile (as many degrees of freedom
+/// as magnitudes at a bound). The data then ask for a magnitude the physics rules out: a
+/// larger or another cause, not this effect at the edge of its range.
+pub fn prior_conflicts(em: &Emulator, obs: &[Obs], m: &ModelScore) -> Vec<String> {
+    let nb = m.at_bound.iter().filter(|b| **b).count();
+    if nb == 0 {
+        return Vec::new();
+    }
+    let all: Vec<usize> = (0..obs.len()).collect();
+    let (wv, y) = whitened(em, obs, &m.effects, &all);
+    let free: Vec<(f64, f64)> = m.effects.iter().map(|_| (-1e12, 1e12)).collect();
+    let unb = bounded_lsq(&wv, &y, &vec![1.0; obs.len()], &free);
+    let d = m.chi2 - unb.chi2;
+    if d <= chi2_quantile(nb as f64, 0.95) {
+        return Vec::new();
+    }
+    m.effects
+        .iter()
+        .zip(&m.theta)
+        .zip(&m.at_bound)
+        .filter(|(_, b)| **b)
+        .map(|((e, t), _)| {
+            format!(
+                "{} held at its prior bound ({}); unbounded, the fit improves by Δχ² = {:.1}: the data ask for a magnitude outside the physical range",
+                e.name(),
+                fmt_magnitude(*e, *t),
+                d
+            )
+        })
+        .collect()
 }
 
 /// The outcome.
@@ -763,8 +947,19 @@ pub struct Diagnosis {
     pub chosen: Vec<Effect>,
     /// Their magnitudes (fit on all points).
     pub magnitudes: Magnitudes,
-    /// Effects that explain the gap as well as the chosen one on this design.
+    /// Effects the data cannot rule out against the chosen one: the other members of the
+    /// 95 % credible set of [`Diagnosis::posterior`].
     pub equally_good: Vec<Effect>,
+    /// Posterior probabilities of "the twin as is" and of each single effect (magnitudes
+    /// uniform on their priors; prior ½ on the twin as is, ½ shared by the effects), most
+    /// probable first.
+    pub posterior: Vec<ModelProbability>,
+    /// The attribution is confident: the chosen model holds at least [`CONFIDENT`] of the
+    /// posterior, no fitted magnitude conflicts with its prior and no chosen effect's twin
+    /// column contradicts its physical sign. Anything else is reported as a group.
+    pub confident: bool,
+    /// Why the attribution is not confident (empty when it is or when nothing is attributed).
+    pub caveats: Vec<String>,
     /// Identifiability report.
     pub identifiability: Identifiability,
     /// Held-out shrinkage of the chosen (or best partial) model.
@@ -801,7 +996,14 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
             s
         })
         .collect();
-    ranking.sort_by(|a, b| a.cv_rmse.total_cmp(&b.cv_rmse));
+    // Best held-out RMSE first; models whose held-out errors agree to the µN (exactly
+    // aliased columns, e.g. rolling resistance and an offset: both constant) are not told
+    // apart by cross-validation, so the evidence (prior ranges) orders them, not rounding.
+    ranking.sort_by(|a, b| {
+        let q = |m: &ModelScore| (m.cv_rmse * 1e6).round();
+        q(a).total_cmp(&q(b))
+            .then(b.log_evidence.total_cmp(&a.log_evidence))
+    });
     let best_single = ranking
         .iter()
         .find(|m| m.effects.len() == 1 && m.admissible)
@@ -810,9 +1012,15 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
         .iter()
         .find(|m| m.effects.len() == 2 && m.admissible)
         .cloned();
+    // A pair only with strong evidence over the best single: Bayes factor > e³ ≈ 20 (2 ln B
+    // > 6, "strong" on the Kass–Raftery scale) and a held-out RMSE 20 % lower.
     let chosen_model: Option<ModelScore> = match (&best_single, &best_pair) {
         _ if !bd.significant => None,
-        (Some(s), Some(p)) if p.bic < s.bic - 6.0 && p.cv_rmse < 0.8 * s.cv_rmse => Some(p.clone()),
+        (Some(s), Some(p))
+            if p.log_evidence > s.log_evidence + STRONG_LOG_BF && p.cv_rmse < 0.8 * s.cv_rmse =>
+        {
+            Some(p.clone())
+        }
         (Some(s), _) => Some(s.clone()),
         (None, Some(p)) => Some(p.clone()),
         (None, None) => None,
@@ -830,11 +1038,20 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
             .then(|| ranking.iter().find(|m| m.effects.len() == 1).cloned())
             .flatten()
     });
+    let posterior = posterior_singles(&null, &ranking);
+    let p_of = |e: Effect| {
+        posterior
+            .iter()
+            .find(|p| p.effects == [e])
+            .map_or(0.0, |p| p.probability)
+    };
     let mut magnitudes = Magnitudes::default();
-    let chosen = shown
+    let mut chosen = shown
         .as_ref()
         .map(|m| m.effects.clone())
         .unwrap_or_default();
+    // Members of a pair in order of their single-effect posterior: the dominant one first.
+    chosen.sort_by(|a, b| p_of(*b).total_cmp(&p_of(*a)));
     if let Some(m) = &shown {
         for (e, t) in m.effects.iter().zip(&m.theta) {
             e.set(&mut magnitudes, *t);
@@ -842,25 +1059,52 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
     }
     let ident = identifiability(em, &obs, &opt.library, &chosen);
     let mut equally_good = Vec::new();
+    let mut confident = false;
+    let mut caveats = Vec::new();
     if let (Some(m), Verdict::Attributed) = (&chosen_model, verdict) {
-        if m.effects.len() == 1 {
-            let e = m.effects[0];
-            for s in ranking
+        let p_chosen = if m.effects.len() == 1 {
+            let cs = credible_set(&posterior, CONFIDENT);
+            equally_good = cs
                 .iter()
-                .filter(|s| s.effects.len() == 1 && s.effects[0] != e)
-            {
-                let confounded = ident.confounded.iter().any(|c| {
-                    (c.a == e && c.b == s.effects[0]) || (c.b == e && c.a == s.effects[0])
-                });
-                // Equally good: admissible with held-out RMSE within 15 % and not clearly
-                // worse by BIC, or columns confounded on the design and admissible.
-                if s.admissible
-                    && ((s.cv_rmse <= 1.15 * m.cv_rmse && s.bic < m.bic + 6.0) || confounded)
-                {
-                    equally_good.push(s.effects[0]);
-                }
+                .flat_map(|p| p.effects.iter().copied())
+                .filter(|e| !m.effects.contains(e))
+                .collect();
+            if cs.iter().any(|p| p.effects.is_empty()) {
+                caveats.push(format!(
+                    "the twin as is stays within the {:.0} % credible set",
+                    100.0 * CONFIDENT
+                ));
+            }
+            p_of(m.effects[0])
+        } else {
+            let pp = posterior_all(&null, &ranking);
+            let cs = credible_set(&pp, CONFIDENT);
+            equally_good = cs
+                .iter()
+                .flat_map(|p| p.effects.iter().copied())
+                .filter(|e| !m.effects.contains(e))
+                .collect();
+            equally_good.sort();
+            equally_good.dedup();
+            pp.iter()
+                .find(|p| p.effects == m.effects)
+                .map_or(0.0, |p| p.probability)
+        };
+        if p_chosen < CONFIDENT {
+            caveats.push(format!(
+                "posterior probability {:.2} < {:.2}",
+                p_chosen, CONFIDENT
+            ));
+        }
+        for c in prior_conflicts(em, &obs, m) {
+            caveats.push(c);
+        }
+        for (e, why) in &ident.physics_flags {
+            if m.effects.contains(e) {
+                caveats.push(format!("{}: {why}", e.name()));
             }
         }
+        confident = caveats.is_empty();
     }
     let shrink = shown.as_ref().map(|m| {
         let pp = m
@@ -876,6 +1120,7 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
         &chosen,
         &magnitudes,
         &equally_good,
+        confident,
         &ident,
         shrink.as_ref(),
         n,
@@ -891,6 +1136,9 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
         chosen,
         magnitudes,
         equally_good,
+        posterior,
+        confident,
+        caveats,
         identifiability: ident,
         shrinkage: shrink,
         summary,
@@ -920,6 +1168,7 @@ fn summarise(
     chosen: &[Effect],
     m: &Magnitudes,
     eq: &[Effect],
+    confident: bool,
     id: &Identifiability,
     sh: Option<&Shrinkage>,
     n: f64,
@@ -943,6 +1192,9 @@ fn summarise(
             );
             if !eq.is_empty() {
                 s += &format!(" The data cannot tell it apart from {}.", names(eq));
+            }
+            if !confident {
+                s += " Not a confident attribution (see the caveats).";
             }
         }
         Verdict::Unexplained => {
@@ -975,6 +1227,7 @@ fn summarise(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gap::cache::RunKind;
     use crate::gap::emulator::tests::synthetic_cache;
 
     fn field_from(em: &Emulator, m: &Magnitudes, scale: f64) -> Vec<FieldPoint> {
@@ -1028,6 +1281,115 @@ mod tests {
             .invisible
             .iter()
             .any(|(e, _)| *e == Effect::MeasurementLag));
+    }
+
+    #[test]
+    fn aliases_share_the_posterior_and_priors_break_ties() {
+        let em = Emulator::from_cache(&synthetic_cache("twin", 1, 0.0)).unwrap();
+        let opt = Options::default();
+        // +2000 N: a constant, equally an offset or a rolling resistance (both priors hold
+        // it with the same density): a group, not a confident attribution.
+        let m = Magnitudes {
+            offset: 2000.0,
+            ..Magnitudes::default()
+        };
+        let d = diagnose(&field_from(&em, &m, 1.0), &em, &opt).unwrap();
+        assert_eq!(d.verdict, Verdict::Attributed);
+        assert!(!d.confident, "{:?}", d.caveats);
+        let p = |d: &Diagnosis, e: Effect| {
+            d.posterior
+                .iter()
+                .find(|p| p.effects == [e])
+                .unwrap()
+                .probability
+        };
+        let (pr, po) = (
+            p(&d, Effect::RollingResistance),
+            p(&d, Effect::SensorOffset),
+        );
+        assert!((pr - po).abs() < 0.1 && pr + po > 0.95, "{pr} {po}");
+        let other = if d.chosen == [Effect::SensorOffset] {
+            Effect::RollingResistance
+        } else {
+            Effect::SensorOffset
+        };
+        assert!(d.equally_good.contains(&other), "{:?}", d.equally_good);
+        // −2500 N: rolling resistance cannot be negative, so the offset is confident.
+        let m = Magnitudes {
+            offset: -2500.0,
+            ..Magnitudes::default()
+        };
+        let d = diagnose(&field_from(&em, &m, 1.0), &em, &opt).unwrap();
+        assert_eq!(d.chosen, [Effect::SensorOffset]);
+        assert!(d.confident, "{:?}", d.caveats);
+        assert!(p(&d, Effect::SensorOffset) > 0.99);
+        // Beyond the offset prior (±3000 N) with rolling resistance left out: the fit sits on
+        // the bound and the data ask for more, a prior–data conflict.
+        let m = Magnitudes {
+            offset: 3600.0,
+            ..Magnitudes::default()
+        };
+        let obs = align(&field_from(&em, &m, 1.0), &em, 0.02).unwrap();
+        let f = folds(&obs, Holdout::Both).unwrap();
+        let s = score_model(&em, &obs, &f, &[Effect::SensorOffset], None);
+        assert!(s.at_bound[0]);
+        let c = prior_conflicts(&em, &obs, &s);
+        assert!(c.len() == 1 && c[0].contains("prior bound"), "{c:?}");
+        // Inside the prior there is no conflict.
+        let m = Magnitudes {
+            offset: 1500.0,
+            ..Magnitudes::default()
+        };
+        let obs = align(&field_from(&em, &m, 1.0), &em, 0.02).unwrap();
+        let s = score_model(&em, &obs, &f, &[Effect::SensorOffset], None);
+        assert!(prior_conflicts(&em, &obs, &s).is_empty());
+    }
+
+    #[test]
+    fn detection_limits_and_physics_flags() {
+        let mut c = synthetic_cache("twin", 1, 0.0);
+        let em = Emulator::from_cache(&c).unwrap();
+        let d = diagnose(
+            &field_from(&em, &Magnitudes::default(), 1.0),
+            &em,
+            &Options::default(),
+        )
+        .unwrap();
+        let id = &d.identifiability;
+        let lim = |e: Effect| {
+            id.detection_limits
+                .iter()
+                .find(|l| l.effect == e)
+                .unwrap()
+                .clone()
+        };
+        // An offset of the limit gives exactly the 99 % χ² of the design.
+        let l = lim(Effect::SensorOffset);
+        let m = Magnitudes {
+            offset: l.magnitude,
+            ..Magnitudes::default()
+        };
+        let obs = align(&field_from(&em, &m, 1.0), &em, 0.02).unwrap();
+        let b = breakdown(&obs, &field_from(&em, &m, 1.0));
+        assert!((b.chi2_null - b.chi2_null_limit).abs() < 0.05 * b.chi2_null_limit);
+        assert!(id.physics_flags.is_empty(), "{:?}", id.physics_flags);
+        // A depth response of the wrong sign (draught falling with depth) is flagged.
+        for r in c.runs.iter_mut().filter(|r| r.kind == RunKind::Depth) {
+            let base = r.plc_draught_n / (1.0 + 0.03 * (6.0 + 0.6 * r.speed_kmh));
+            r.plc_draught_n = base * 0.95;
+        }
+        let em = Emulator::from_cache(&c).unwrap();
+        let d = diagnose(
+            &field_from(&em, &Magnitudes::default(), 1.0),
+            &em,
+            &Options::default(),
+        )
+        .unwrap();
+        assert!(d
+            .identifiability
+            .physics_flags
+            .iter()
+            .any(|(e, _)| *e == Effect::DepthOffset));
     }
 
     #[test]

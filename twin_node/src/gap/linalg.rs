@@ -171,6 +171,103 @@ pub fn normal_quantile(p: f64) -> f64 {
     }
 }
 
+/// ln erfc(x) for x ≥ 0 (Numerical Recipes' Chebyshev fit, fractional error < 1.2e-7,
+/// evaluated in logs so that far tails do not underflow).
+fn ln_erfc_pos(x: f64) -> f64 {
+    let t = 1.0 / (1.0 + 0.5 * x);
+    let p = -1.26551223
+        + t * (1.00002368
+            + t * (0.37409196
+                + t * (0.09678418
+                    + t * (-0.18628806
+                        + t * (0.27886807
+                            + t * (-1.13520398
+                                + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277))))))));
+    t.ln() - x * x + p
+}
+
+/// ln Q(x), Q the standard normal upper tail, for x ≥ 0.
+fn ln_upper_tail(x: f64) -> f64 {
+    ln_erfc_pos(x / std::f64::consts::SQRT_2) - std::f64::consts::LN_2
+}
+
+/// ln(Φ(b) − Φ(a)) for a < b, accurate in both tails.
+pub fn ln_normal_mass(a: f64, b: f64) -> f64 {
+    if b <= a {
+        return f64::NEG_INFINITY;
+    }
+    if a >= 0.0 {
+        // Q(a) − Q(b)
+        let (qa, qb) = (ln_upper_tail(a), ln_upper_tail(b.min(1e6)));
+        qa + (-(qb - qa).exp()).ln_1p()
+    } else if b <= 0.0 {
+        ln_normal_mass(-b, -a)
+    } else {
+        let (qa, qb) = (ln_upper_tail(-a).exp(), ln_upper_tail(b).exp());
+        (1.0 - qa - qb).max(f64::MIN_POSITIVE).ln()
+    }
+}
+
+/// Log marginal likelihood of y = X θ + ε, ε ~ N(0, I) (already whitened), with θ uniform
+/// on the box `bounds` (the priors): ln ∫ exp(−χ²(θ)/2) dθ / vol, without the constant
+/// −n/2 ln 2π common to every model. Exact for one coefficient (Gaussian mass in the
+/// interval); for two, exact in the second and a fine trapezoid over the first. The Occam
+/// factor of the prior range is what a BIC penalty only approximates.
+pub fn log_evidence(cols: &[Vec<f64>], y: &[f64], bounds: &[(f64, f64)]) -> f64 {
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, z)| x * z).sum::<f64>();
+    let yy = dot(y, y);
+    let ln_sqrt_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
+    // ∫_lo^hi exp(−(h θ² − 2 g θ)/2) dθ in logs, h > 0.
+    let ln_int_1d = |h: f64, g: f64, lo: f64, hi: f64| -> f64 {
+        let m = g / h;
+        let s = 1.0 / h.sqrt();
+        0.5 * g * g / h + s.ln() + ln_sqrt_2pi + ln_normal_mass((lo - m) / s, (hi - m) / s)
+    };
+    match cols.len() {
+        0 => -0.5 * yy,
+        1 => {
+            let (lo, hi) = bounds[0];
+            let h = dot(&cols[0], &cols[0]);
+            if h <= 1e-300 {
+                return -0.5 * yy;
+            }
+            let g = dot(&cols[0], y);
+            -0.5 * yy + ln_int_1d(h, g, lo, hi) - (hi - lo).ln()
+        }
+        2 => {
+            let (h11, h12, h22) = (
+                dot(&cols[0], &cols[0]),
+                dot(&cols[0], &cols[1]),
+                dot(&cols[1], &cols[1]),
+            );
+            let (g1, g2) = (dot(&cols[0], y), dot(&cols[1], y));
+            let ((lo1, hi1), (lo2, hi2)) = (bounds[0], bounds[1]);
+            if h11 <= 1e-300 || h22 <= 1e-300 {
+                // A zero column leaves its prior untouched: the other one's evidence.
+                let c = usize::from(h11 <= h22);
+                return log_evidence(&cols[c..=c], y, &bounds[c..=c]);
+            }
+            const N: usize = 4000;
+            let d = (hi1 - lo1) / N as f64;
+            let vals: Vec<f64> = (0..=N)
+                .map(|k| {
+                    let t = lo1 + d * k as f64;
+                    // exponent −(h11 t² − 2 g1 t)/2 plus the θ2 integral with g2 − h12 t.
+                    -0.5 * (h11 * t * t - 2.0 * g1 * t) + ln_int_1d(h22, g2 - h12 * t, lo2, hi2)
+                })
+                .collect();
+            let mx = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let sum: f64 = vals
+                .iter()
+                .enumerate()
+                .map(|(k, v)| if k == 0 || k == N { 0.5 } else { 1.0 } * (v - mx).exp())
+                .sum();
+            -0.5 * yy + mx + (sum * d).ln() - (hi1 - lo1).ln() - (hi2 - lo2).ln()
+        }
+        _ => f64::NAN,
+    }
+}
+
 /// Student-t 97.5 % quantile for small samples (table; normal beyond 30).
 pub fn t975(df: usize) -> f64 {
     const T: [f64; 10] = [
@@ -256,6 +353,60 @@ mod tests {
         // A zero column is left at zero, not NaN.
         let z = bounded_lsq(&[vec![0.0; 9]], &y, &w, &[(-1.0, 1.0)]);
         assert!(z.theta[0].is_finite());
+    }
+
+    #[test]
+    fn evidence_matches_brute_force() {
+        let x1: Vec<f64> = (0..9).map(|i| 1.0 + 0.3 * i as f64).collect();
+        let x2: Vec<f64> = (0..9).map(|i| ((i * i) % 5) as f64 * 0.4 - 0.7).collect();
+        let y: Vec<f64> = (0..9)
+            .map(|i| 1.5 * x1[i] - 0.8 * x2[i] + 0.3 * ((i as f64) * 1.7).sin())
+            .collect();
+        let brute = |cols: &[Vec<f64>], b: &[(f64, f64)]| -> f64 {
+            let n = 600;
+            let chi = |t: &[f64]| -> f64 {
+                (0..9)
+                    .map(|i| {
+                        let p: f64 = cols.iter().zip(t).map(|(c, t)| c[i] * t).sum();
+                        (y[i] - p).powi(2)
+                    })
+                    .sum()
+            };
+            let mut acc = 0.0;
+            if cols.len() == 1 {
+                let d = (b[0].1 - b[0].0) / n as f64;
+                for k in 0..n {
+                    acc += (-0.5 * chi(&[b[0].0 + d * (k as f64 + 0.5)])).exp() * d;
+                }
+                (acc / (b[0].1 - b[0].0)).ln()
+            } else {
+                let (d1, d2) = ((b[0].1 - b[0].0) / n as f64, (b[1].1 - b[1].0) / n as f64);
+                for k in 0..n {
+                    for l in 0..n {
+                        let t = [
+                            b[0].0 + d1 * (k as f64 + 0.5),
+                            b[1].0 + d2 * (l as f64 + 0.5),
+                        ];
+                        acc += (-0.5 * chi(&t)).exp() * d1 * d2;
+                    }
+                }
+                (acc / ((b[0].1 - b[0].0) * (b[1].1 - b[1].0))).ln()
+            }
+        };
+        // Interior optimum, optimum outside the prior (mass in a far tail), and a pair.
+        for b in [(-5.0, 5.0), (0.0, 1.0)] {
+            let e = log_evidence(std::slice::from_ref(&x1), &y, &[b]);
+            let f = brute(std::slice::from_ref(&x1), &[b]);
+            assert!((e - f).abs() < 1e-3, "{b:?}: {e} vs {f}");
+        }
+        let cols = [x1.clone(), x2.clone()];
+        for b in [[(-5.0, 5.0), (-5.0, 5.0)], [(0.0, 1.2), (0.0, 2.0)]] {
+            let e = log_evidence(&cols, &y, &b);
+            let f = brute(&cols, &b);
+            assert!((e - f).abs() < 1e-2, "{b:?}: {e} vs {f}");
+        }
+        assert!((ln_normal_mass(-1.96, 1.96) - 0.95f64.ln()).abs() < 1e-5);
+        assert!((ln_normal_mass(10.0, f64::INFINITY) - (-53.23)).abs() < 0.01);
     }
 
     #[test]

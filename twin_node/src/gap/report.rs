@@ -318,15 +318,16 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
     }
     let _ = writeln!(s, "- Frequency content and lag (PSD, coherence, cross-correlation with dF/dt) need time series; this file holds steady means only, so they are not computed.\n");
     let _ = writeln!(s, "## 2. Which effect\n");
-    let _ = writeln!(s, "Each library effect and each pair, fitted by bounded weighted least squares (bounds = priors), scored on held-out blocks ({}). Admissible: held-out RMSE cut ≥ {:.0} %, ΔBIC > 2 against the twin as is, no lack of fit (χ² < 99 % quantile).\n",
+    let _ = writeln!(s, "Each library effect and each pair, fitted by bounded weighted least squares (bounds = priors), scored on held-out blocks ({}). Admissible: held-out RMSE cut ≥ {:.0} %, ΔBIC > 2 against the twin as is, no lack of fit (χ² < 99 % quantile). The best admissible single is chosen; a pair only with a Bayes factor > 20 over it and a 20 % lower held-out RMSE.\n",
         d.folds.iter().map(|f| f.name.clone()).collect::<Vec<_>>().join(", "), 100.0 * super::diagnose::MIN_CV_REDUCTION);
     let _ = writeln!(s, "![ranking](./{stem}_ranking.svg)\n");
-    let _ = writeln!(s, "| rank | model | magnitudes (all points) | held-out RMSE (N) | reduction | BIC | fits | admissible |\n|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| rank | model | magnitudes (all points) | held-out RMSE (N) | reduction | BIC | ln evidence | fits | admissible |\n|---|---|---|---|---|---|---|---|---|");
     let _ = writeln!(
         s,
-        "| – | twin as is | – | {:.0} | – | {:.1} | {} | – |",
+        "| – | twin as is | – | {:.0} | – | {:.1} | {:.1} | {} | – |",
         d.null.cv_rmse,
         d.null.bic,
+        d.null.log_evidence,
         if d.null.fits { "yes" } else { "no" }
     );
     for (k, m) in d.ranking.iter().take(15).enumerate() {
@@ -346,13 +347,14 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
             .join(", ");
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.0} | {:+.0} % | {:.1} | {} | {} |",
+            "| {} | {} | {} | {:.0} | {:+.0} % | {:.1} | {:.1} | {} | {} |",
             k + 1,
             names(&m.effects),
             mags,
             m.cv_rmse,
             100.0 * m.cv_reduction,
             m.bic,
+            m.log_evidence,
             if m.fits { "yes" } else { "no" },
             if m.admissible { "**yes**" } else { "no" }
         );
@@ -380,6 +382,27 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
             " Equally good on this design: {}.",
             names(&d.equally_good)
         );
+    }
+    if d.verdict == Verdict::Attributed {
+        if d.confident {
+            let _ = writeln!(s, "\nThe attribution is **confident** (posterior ≥ {:.2}, no prior conflict, no physics flag).", super::diagnose::CONFIDENT);
+        } else {
+            let _ = writeln!(
+                s,
+                "\nThe attribution is **not confident**: {}.",
+                d.caveats.join("; ")
+            );
+        }
+    }
+    let _ = writeln!(s, "\nPosterior probability of each single explanation (evidence: GLS likelihood integrated over the prior range of the magnitude, which carries the Occam factor a BIC penalty approximates; prior ½ on the twin as is, ½ shared by the effects). It says which effect the data favour *if* one library effect acts; the verdict above also needs the held-out and lack-of-fit tests.\n");
+    let _ = writeln!(s, "| model | posterior |\n|---|---|");
+    for p in &d.posterior {
+        let label = if p.effects.is_empty() {
+            "twin as is".to_string()
+        } else {
+            names(&p.effects)
+        };
+        let _ = writeln!(s, "| {label} | {:.3} |", p.probability);
     }
     let id = &d.identifiability;
     let _ = writeln!(s, "\n## 3. What the data cannot decide (identifiability)\n");
@@ -413,6 +436,36 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
     }
     for (e, why) in &id.invisible {
         let _ = writeln!(s, "- **{}** is invisible here: {}.", e.name(), why);
+    }
+    for (e, why) in &id.physics_flags {
+        let _ = writeln!(s, "- **{}**: {}.", e.name(), why);
+    }
+    let _ = writeln!(s, "\nSmallest detectable magnitude of each effect on this design (its gap alone reaches the 99 % χ² noise limit); below it a \"none\" verdict cannot rule the effect out, and an effect whose limit lies beyond its prior is undetectable here:\n");
+    for l in &id.detection_limits {
+        let (lo, hi) = l.effect.bounds();
+        let range = if lo < 0.0 {
+            format!(
+                "outside {} … {}",
+                fmt_magnitude(l.effect, -l.magnitude),
+                fmt_magnitude(l.effect, l.magnitude)
+            )
+        } else {
+            format!("above {}", fmt_magnitude(l.effect, l.magnitude))
+        };
+        let _ = writeln!(
+            s,
+            "- {}: {range}{}",
+            l.effect.name(),
+            if l.within_prior {
+                String::new()
+            } else {
+                format!(
+                    " — beyond its prior ({} … {}): **undetectable** here",
+                    fmt_magnitude(l.effect, lo),
+                    fmt_magnitude(l.effect, hi)
+                )
+            }
+        );
     }
     let _ = writeln!(s, "\nProfile likelihoods (95 % interval Δχ² ≤ 3.84 within the prior; *flat* = wider than half the prior):\n");
     let _ = writeln!(s, "![profiles](./{stem}_profiles.svg)\n");
