@@ -42,11 +42,25 @@ fn proof_suite_small_seeded() {
         "null: {}",
         f("null_false_attribution")
     );
-    // Issue target 90 % is not met yet (see docs/gap/clay.md); guard against regression.
+    // Issue target 90 % named first is not met for the rolling resistance / offset pair
+    // (identical columns on steady means, see docs/gap/clay.md); guard against regression,
+    // and require the effects no other column can mimic to be named first.
     assert!(
         f("single_in_group") >= 0.6,
         "in group: {}",
         f("single_in_group")
+    );
+    assert!(
+        f("single_named_first_distinguishable") >= 0.9,
+        "named first, distinguishable: {}",
+        f("single_named_first_distinguishable")
+    );
+    // Leave-one-effect-out: no confident hand-over where the remaining library holds no
+    // exact alias of the left-out effect.
+    assert!(
+        f("leave_out_confident_wrong_unaliased") <= 0.1,
+        "leave-out confident wrong: {}",
+        f("leave_out_confident_wrong_unaliased")
     );
     assert!(
         f("out_of_library_confident") <= 0.35,

@@ -95,7 +95,7 @@ pub struct ValidateArgs {
     /// Truth cache (the "field" generator: another seed and particle size).
     #[arg(long, default_value = "data/gap/truth.json")]
     pub truth: PathBuf,
-    /// Output: text or json.
+    /// Output: text, confusion (text plus confusion tables) or json (with every trial).
     #[arg(long, default_value = "text")]
     pub format: String,
 }

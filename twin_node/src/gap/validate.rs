@@ -4,10 +4,13 @@
 //! magnitude drawn from its prior, or none, or an effect outside the library, plus field
 //! noise and PLC quantisation. The diagnoser gets the numbers only.
 //!
-//! Scores: first-named accuracy for single in-library effects (strict, and "within the
-//! named equally-good group"), false attributions on nulls, "unexplained" on out-of-library
-//! cases, magnitude error and profile-interval coverage, held-out shrinkage, and
-//! leave-one-effect-out (injected effect removed from the library).
+//! Scores: first-named accuracy for single in-library effects (strict: an "attributed"
+//! verdict naming it first; "within the named equally-good group"; and over the trials whose
+//! injected gap no other library effect reproduces within the noise), false attributions on
+//! nulls, "unexplained" on out-of-library cases, magnitude error and profile-interval
+//! coverage, held-out shrinkage, and leave-one-effect-out (injected effect removed from the
+//! library: confident hand-overs, split by whether the remaining library holds an exact alias
+//! of the removed column). `--format confusion` adds the confusion tables.
 
 use super::candidates::Effect;
 use super::diagnose::{diagnose, Options, Verdict};
@@ -72,6 +75,8 @@ pub struct Trial {
     pub chosen: Vec<Effect>,
     /// Equally-good alternatives named.
     pub equally_good: Vec<Effect>,
+    /// The diagnosis called its attribution confident.
+    pub confident: bool,
     /// Magnitude estimated for the injected effect (if named).
     pub estimated: Option<f64>,
     /// Whether the injected value lies in the single-effect 95 % profile interval.
@@ -81,6 +86,18 @@ pub struct Trial {
     /// The noise-free injected gap exceeds the diagnoser's 99 % noise limit (GLS χ²): an
     /// effect below it cannot be named by any method, so accuracy is scored on these.
     pub detectable: bool,
+    /// The noise-free injected gap cannot be reproduced by any *other* library effect
+    /// within the same 99 % noise limit (on the twin's columns): only then can a method
+    /// name the injected effect rather than a group.
+    pub distinguishable: bool,
+    /// Library effects (of the diagnoser's library) whose column is the injected one's up
+    /// to scale on this design (|cos| ≥ 0.999): no steady-mean method can tell them apart.
+    pub aliases: Vec<Effect>,
+    /// χ² of the twin as is on the trial's data (the diagnosis's significance statistic).
+    pub chi2_null: f64,
+    /// χ² of the noise-free injected gap alone (its non-centrality; `detectable` compares
+    /// it with the 99 % limit).
+    pub chi2_injected: f64,
 }
 
 /// Scores of one case.
@@ -102,7 +119,7 @@ pub struct CaseScore {
     pub named_first: usize,
     /// Injected effect among the named group (chosen + equally good).
     pub in_group: usize,
-    /// Attributed to a wrong effect with no alternative named ("confident wrong").
+    /// Attributed to a wrong effect with confidence (the diagnosis's `confident`).
     pub confident_wrong: usize,
     /// Median relative magnitude error when named first.
     pub median_rel_error: Option<f64>,
@@ -128,6 +145,11 @@ pub struct SuiteScores {
     pub single_detectable: f64,
     /// … or within the named equally-good group.
     pub single_in_group: f64,
+    /// Share of the detectable single trials whose injected gap no other library effect
+    /// reproduces within the noise (see [`Trial::distinguishable`]).
+    pub single_distinguishable: f64,
+    /// Named first over the detectable *and* distinguishable single trials.
+    pub single_named_first_distinguishable: f64,
     /// Null cases attributed to an effect.
     pub null_false_attribution: f64,
     /// Out-of-library cases reported "unexplained".
@@ -136,6 +158,11 @@ pub struct SuiteScores {
     pub out_of_library_confident: f64,
     /// Leave-one-effect-out: confident wrong attributions.
     pub leave_out_confident_wrong: f64,
+    /// … over leave-outs whose remaining library holds an exact alias of the left-out
+    /// column (no steady-mean method can avoid naming it), and over the others.
+    pub leave_out_confident_wrong_aliased: f64,
+    /// … over leave-outs without such an alias.
+    pub leave_out_confident_wrong_unaliased: f64,
     /// Median held-out shrinkage over attributed single in-library trials.
     pub median_shrinkage: f64,
     /// Median relative magnitude error over single in-library trials named first.
@@ -146,6 +173,8 @@ pub struct SuiteScores {
     pub borrowed_columns: usize,
     /// Wall time, s.
     pub wall_s: f64,
+    /// Every trial (JSON only).
+    pub trials: Vec<Trial>,
 }
 
 fn median(v: &mut [f64]) -> Option<f64> {
@@ -270,11 +299,51 @@ pub fn trial(
         })
         .collect();
     let all: Vec<usize> = (0..d.points.len()).collect();
-    let chi2_inj: f64 = super::diagnose::whiten(&d.points, &all, &[delta])[0]
+    let chi2_inj: f64 = super::diagnose::whiten(&d.points, &all, std::slice::from_ref(&delta))[0]
         .iter()
         .map(|z| z * z)
         .sum();
-    let detectable = chi2_inj > super::linalg::chi2_quantile(d.points.len() as f64, 0.99);
+    let q99 = super::linalg::chi2_quantile(d.points.len() as f64, 0.99);
+    let detectable = chi2_inj > q99;
+    // Other library effects against the injected gap: best bounded fit of each one's twin
+    // column to the noise-free gap, whitened as in the diagnosis.
+    let (mut distinguishable, mut aliases) = (true, Vec::new());
+    if let Injection::Single(e) | Injection::LeaveOut(e) = inj {
+        let col =
+            |x: Effect| -> Vec<f64> { d.points.iter().map(|o| x.column(twin, o.em)).collect() };
+        let own = super::diagnose::whiten(&d.points, &all, &[col(e)])
+            .pop()
+            .unwrap_or_default();
+        let dw = super::diagnose::whiten(&d.points, &all, std::slice::from_ref(&delta))
+            .pop()
+            .unwrap_or_default();
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        for &x in dopt
+            .library
+            .iter()
+            .filter(|x| **x != e && x.steady_identifiable())
+        {
+            let c = super::diagnose::whiten(&d.points, &all, &[col(x)])
+                .pop()
+                .unwrap_or_default();
+            let (nc, no) = (norm(&c), norm(&own));
+            if nc > 1e-9 && no > 1e-9 {
+                let cos = c.iter().zip(&own).map(|(a, b)| a * b).sum::<f64>() / (nc * no);
+                if cos.abs() >= 0.999 {
+                    aliases.push(x);
+                }
+            }
+            let fit = super::linalg::bounded_lsq(
+                std::slice::from_ref(&c),
+                &dw,
+                &vec![1.0; dw.len()],
+                &[x.bounds()],
+            );
+            if fit.chi2 <= q99 {
+                distinguishable = false;
+            }
+        }
+    }
     let estimated = target
         .filter(|e| d.chosen.contains(e))
         .map(|e| e.get(&d.magnitudes));
@@ -286,11 +355,16 @@ pub fn trial(
             .map(|p| injected >= p.interval.0 - 1e-12 && injected <= p.interval.1 + 1e-12)
     });
     Ok(Trial {
+        chi2_null: d.breakdown.chi2_null,
+        chi2_injected: chi2_inj,
         injection: inj,
         injected,
         verdict: d.verdict,
         chosen: d.chosen.clone(),
         equally_good: d.equally_good.clone(),
+        confident: d.confident,
+        distinguishable,
+        aliases,
         estimated,
         covered,
         detectable,
@@ -337,7 +411,9 @@ pub fn run_suite(truth: &Emulator, twin: &Emulator, opt: &SuiteOptions) -> Resul
             Injection::Interaction | Injection::CohesionPatch
         )
     };
-    let confident = |t: &Trial| t.verdict == Verdict::Attributed && t.equally_good.is_empty();
+    let confident = |t: &Trial| t.verdict == Verdict::Attributed && t.confident;
+    let named_first =
+        |t: &Trial| t.verdict == Verdict::Attributed && t.chosen.first() == target(t).as_ref();
     let mut sh: Vec<f64> = all
         .iter()
         .filter(|t| single(t))
@@ -366,8 +442,13 @@ pub fn run_suite(truth: &Emulator, twin: &Emulator, opt: &SuiteOptions) -> Resul
             &|t| t.detectable,
             &|t| matches!(t.injection, Injection::Single(e) if e.steady_identifiable()),
         ),
-        single_named_first: frac(&|t| t.chosen.first() == target(t).as_ref(), &single),
-        single_in_group: frac(&|t| in_group(t), &single),
+        single_named_first: frac(&named_first, &single),
+        single_in_group: frac(
+            &|t| t.verdict == Verdict::Attributed && in_group(t),
+            &single,
+        ),
+        single_distinguishable: frac(&|t| t.distinguishable, &single),
+        single_named_first_distinguishable: frac(&named_first, &|t| single(t) && t.distinguishable),
         null_false_attribution: frac(&|t| t.verdict == Verdict::Attributed, &|t| {
             t.injection == Injection::Null
         }),
@@ -376,12 +457,19 @@ pub fn run_suite(truth: &Emulator, twin: &Emulator, opt: &SuiteOptions) -> Resul
         leave_out_confident_wrong: frac(&confident, &|t| {
             matches!(t.injection, Injection::LeaveOut(_))
         }),
+        leave_out_confident_wrong_aliased: frac(&confident, &|t| {
+            matches!(t.injection, Injection::LeaveOut(_)) && !t.aliases.is_empty()
+        }),
+        leave_out_confident_wrong_unaliased: frac(&confident, &|t| {
+            matches!(t.injection, Injection::LeaveOut(_)) && t.aliases.is_empty()
+        }),
         median_shrinkage: median(&mut sh).unwrap_or(f64::NAN),
         median_rel_error: median(&mut re).unwrap_or(f64::NAN),
         configuration_gap_pct: cfg_gap,
         borrowed_columns: truth.borrowed.len(),
         cases: scores,
         wall_s: t0.elapsed().as_secs_f64(),
+        trials: all,
     })
 }
 
@@ -443,9 +531,7 @@ fn score_case(inj: &Injection, ts: &[Trial]) -> CaseScore {
         confident_wrong: ts
             .iter()
             .filter(|t| {
-                t.verdict == Verdict::Attributed
-                    && t.equally_good.is_empty()
-                    && t.chosen.first() != tgt.as_ref()
+                t.verdict == Verdict::Attributed && t.confident && t.chosen.first() != tgt.as_ref()
             })
             .count(),
         median_rel_error: median(&mut re),
@@ -500,10 +586,98 @@ pub fn format_scores(s: &SuiteScores) -> String {
                 .join(" ")
         );
     }
-    let _ = writeln!(o, "single in-library: {:.0} % detectable; of those named first {:.0} % (within named group {:.0} %); null false attribution {:.0} %; out-of-library unexplained {:.0} % (confidently attributed {:.0} %); leave-one-out confident wrong {:.0} %; median held-out shrinkage {:.0} %; median magnitude error {:.0} %  ({:.1} s)",
-        100.0 * s.single_detectable, 100.0 * s.single_named_first, 100.0 * s.single_in_group, 100.0 * s.null_false_attribution, 100.0 * s.out_of_library_unexplained, 100.0 * s.out_of_library_confident,
-        100.0 * s.leave_out_confident_wrong, 100.0 * s.median_shrinkage, 100.0 * s.median_rel_error, s.wall_s);
+    let _ = writeln!(o, "single in-library: {:.0} % detectable; of those named first {:.0} % (within named group {:.0} %); {:.0} % of them distinguishable from every other library effect, named first {:.0} % of those; null false attribution {:.0} %; out-of-library unexplained {:.0} % (confidently attributed {:.0} %); leave-one-out confident wrong {:.0} % ({:.0} % where the remaining library holds an exact alias, {:.0} % elsewhere); median held-out shrinkage {:.0} %; median magnitude error {:.0} %  ({:.1} s)",
+        100.0 * s.single_detectable, 100.0 * s.single_named_first, 100.0 * s.single_in_group, 100.0 * s.single_distinguishable, 100.0 * s.single_named_first_distinguishable, 100.0 * s.null_false_attribution, 100.0 * s.out_of_library_unexplained, 100.0 * s.out_of_library_confident,
+        100.0 * s.leave_out_confident_wrong, 100.0 * s.leave_out_confident_wrong_aliased, 100.0 * s.leave_out_confident_wrong_unaliased, 100.0 * s.median_shrinkage, 100.0 * s.median_rel_error, s.wall_s);
     o
+}
+
+/// Confusion tables: for each single injection, the effect named first (by verdict:
+/// `none`, `unexplained`, or the effect; detectable trials / all trials); for each leave-out,
+/// the effect the gap was handed to, confidently (the diagnosis's own `confident`) or hedged.
+pub fn format_confusion(s: &SuiteScores) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
+    let label = |t: &Trial| -> String {
+        match (t.verdict, t.chosen.first()) {
+            (Verdict::Attributed, Some(e)) => e.name().to_string(),
+            (v, _) => format!("{v:?}").to_lowercase(),
+        }
+    };
+    let mut cols: Vec<String> = vec!["none".into(), "unexplained".into()];
+    cols.extend(Effect::ALL.iter().map(|e| e.name().to_string()));
+    let short = |c: &str| -> String { c.chars().take(11).collect() };
+    let header = |o: &mut String, first: &str| {
+        let _ = write!(o, "{first:<34}");
+        for c in &cols {
+            let _ = write!(o, " {:>11}", short(c));
+        }
+        let _ = writeln!(o);
+    };
+    let _ = writeln!(
+        o,
+        "confusion, single injections: named first, detectable/all trials"
+    );
+    header(&mut o, "injected");
+    for e in Effect::ALL {
+        let ts: Vec<&Trial> = s
+            .trials
+            .iter()
+            .filter(|t| t.injection == Injection::Single(e))
+            .collect();
+        if ts.is_empty() {
+            continue;
+        }
+        let _ = write!(o, "{:<34}", e.name());
+        for c in &cols {
+            let all = ts.iter().filter(|t| label(t) == *c).count();
+            let det = ts.iter().filter(|t| t.detectable && label(t) == *c).count();
+            let cell = if all == 0 {
+                ".".to_string()
+            } else {
+                format!("{det}/{all}")
+            };
+            let _ = write!(o, " {cell:>11}");
+        }
+        let _ = writeln!(o);
+    }
+    let _ = writeln!(
+        o,
+        "confusion, leave-one-effect-out: handed to, confident/all (confident = posterior ≥ 0.95, no prior conflict, no physics flag)"
+    );
+    header(&mut o, "left out (injected)");
+    for e in Effect::ALL {
+        let ts: Vec<&Trial> = s
+            .trials
+            .iter()
+            .filter(|t| t.injection == Injection::LeaveOut(e))
+            .collect();
+        if ts.is_empty() {
+            continue;
+        }
+        let _ = write!(o, "{:<34}", e.name());
+        for c in &cols {
+            let all = ts.iter().filter(|t| label(t) == *c).count();
+            let conf = ts
+                .iter()
+                .filter(|t| label(t) == *c && t.verdict == Verdict::Attributed && t.confident)
+                .count();
+            let cell = if all == 0 {
+                ".".to_string()
+            } else if t_attributed(c) {
+                format!("{conf}/{all}")
+            } else {
+                format!("{all}")
+            };
+            let _ = write!(o, " {cell:>11}");
+        }
+        let _ = writeln!(o);
+    }
+    o
+}
+
+fn t_attributed(c: &str) -> bool {
+    c != "none" && c != "unexplained"
 }
 
 /// `twin gap validate`.
@@ -527,7 +701,8 @@ pub fn run_cli(a: &crate::gap_cmd::ValidateArgs) -> anyhow::Result<()> {
     match a.format.as_str() {
         "json" => println!("{}", serde_json::to_string_pretty(&s)?),
         "text" => print!("{}", format_scores(&s)),
-        other => anyhow::bail!("unknown format '{other}': use text or json"),
+        "confusion" => print!("{}{}", format_scores(&s), format_confusion(&s)),
+        other => anyhow::bail!("unknown format '{other}': use text, confusion or json"),
     }
     Ok(())
 }
