@@ -395,6 +395,9 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
         }
     }
     let _ = writeln!(s, "\nPosterior probability of each single explanation (evidence: GLS likelihood integrated over the prior range of the magnitude, which carries the Occam factor a BIC penalty approximates; prior ½ on the twin as is, ½ shared by the effects). It says which effect the data favour *if* one library effect acts; the verdict above also needs the held-out and lack-of-fit tests.\n");
+    if d.verdict == Verdict::Unexplained {
+        let _ = writeln!(s, "Here no model passes the lack-of-fit test, so these probabilities only rank models that all misfit; they are not an attribution.\n");
+    }
     let _ = writeln!(s, "| model | posterior |\n|---|---|");
     for p in &d.posterior {
         let label = if p.effects.is_empty() {
