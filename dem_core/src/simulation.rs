@@ -9,10 +9,9 @@
 //! build (compiler, CPU with other FMA behaviour) may change the last bits.
 //!
 //! # Step layout (for speed)
-//! [`Simulation::step`] is three parallel passes: the half kick and drift; the pair and wall
-//! contacts side by side; the per-particle sums with the closing half kick, next to the
-//! walls' loads. The
-//! pair pass runs the contact law resolved once per step to concrete parts
+//! [`Simulation::step`] is four parallel passes: the half kick and drift; the wall
+//! contacts; the pair contacts; the per-particle sums with the closing half kick, next to
+//! the walls' loads. The pair pass runs the contact law resolved once per step to concrete parts
 //! (`ContactLaw::dispatch`), and for the Hertz–Mindlin laws of the benchmark two contacts
 //! at a time in SIMD lanes (`contact::lanes`, same operations, same bits). Each pair's owner
 //! (its lower index) sums its force in place; the partner's share goes to a slot in the
@@ -1170,8 +1169,9 @@ impl Simulation {
     /// `drift` as well the next step's opening half kick and drift, returning the largest
     /// squared displacement since the last neighbour build.
     ///
-    /// One parallel region computes the pair and the wall contacts side by side, a second
-    /// one sums each particle's forces (its own pairs, its wall contacts, its partners'
+    /// Without bonds and with `drift`, the one-pass step ([`Simulation::sweep_step`]).
+    /// Otherwise the wall contacts, then the pair contacts, then a pass that sums each
+    /// particle's forces (its own pairs, its wall contacts, its partners'
     /// shares, gravity; in that order) next to the walls' loads.
     fn compute_forces(&mut self, kick: Option<f64>, drift: bool) -> Option<f64> {
         if let (Some(half), true, true) = (kick, drift, self.bonds.is_empty()) {
@@ -1179,10 +1179,7 @@ impl Simulation {
         }
         self.shares_stale = true;
         let law = self.law;
-        let nwall = self.candidates.len().div_ceil(WALL_CHUNK);
-        if self.wall_bufs.len() < nwall {
-            self.wall_bufs.resize_with(nwall, Default::default);
-        }
+        self.wall_pass();
         let Particles {
             pos,
             vel,
@@ -1220,36 +1217,7 @@ impl Simulation {
             torque: &mut torque[..],
             ring: &[],
         };
-        let wctx = WallContext {
-            pos,
-            vel,
-            omega,
-            radius,
-            mass,
-            material,
-            mats: &self.materials,
-            shift_table: &self.shift_table,
-            dt: self.dt,
-            short: &self.short_contacts,
-            walls: &self.walls,
-            max_gap: self.max_gap,
-            old: &self.wall_contacts,
-            tris: &self.candidate_tris,
-            candidates: &self.candidates,
-        };
-        let bufs = &mut self.wall_bufs[..nwall];
-        let (active, ()) = rayon::join(
-            || law.dispatch(PairLoop { ctx: &ctx, all }),
-            || law.dispatch(WallLoop { ctx: &wctx, bufs }),
-        );
-        self.stats.pair_contacts = active;
-        let mut results = std::mem::take(&mut self.wall_results);
-        results.clear();
-        for b in &self.wall_bufs[..nwall] {
-            results.extend_from_slice(&b.out);
-        }
-        self.wall_results = std::mem::replace(&mut self.wall_contacts, results);
-        self.stats.wall_contacts = self.wall_contacts.len();
+        self.stats.pair_contacts = law.dispatch(PairLoop { ctx: &ctx, all });
 
         // Bonds add to particles in bond order, after the wall contacts: apply both here.
         let with_bonds = !self.bonds.is_empty();
@@ -1321,6 +1289,44 @@ impl Simulation {
         drift.then_some(max_d2)
     }
 
+    /// The particle–wall contacts of this step (in parallel over the candidates), which
+    /// become the wall contacts the sums read; the last step's give their histories.
+    fn wall_pass(&mut self) {
+        let nwall = self.candidates.len().div_ceil(WALL_CHUNK);
+        if self.wall_bufs.len() < nwall {
+            self.wall_bufs.resize_with(nwall, Default::default);
+        }
+        let p = &self.particles;
+        let wctx = WallContext {
+            pos: &p.pos,
+            vel: &p.vel,
+            omega: &p.omega,
+            radius: &p.radius,
+            mass: &p.mass,
+            material: &p.material,
+            mats: &self.materials,
+            shift_table: &self.shift_table,
+            dt: self.dt,
+            short: &self.short_contacts,
+            walls: &self.walls,
+            max_gap: self.max_gap,
+            old: &self.wall_contacts,
+            tris: &self.candidate_tris,
+            candidates: &self.candidates,
+        };
+        self.law.dispatch(WallLoop {
+            ctx: &wctx,
+            bufs: &mut self.wall_bufs[..nwall],
+        });
+        let mut results = std::mem::take(&mut self.wall_results);
+        results.clear();
+        for b in &self.wall_bufs[..nwall] {
+            results.extend_from_slice(&b.out);
+        }
+        self.wall_results = std::mem::replace(&mut self.wall_contacts, results);
+        self.stats.wall_contacts = self.wall_contacts.len();
+    }
+
     /// A step's forces, closing half kick and the next step's opening half kick and drift in
     /// one pass over the particles (no bonds): the wall contacts first, then per block of
     /// particles the pair forces chunk by chunk, each particle summed, kicked and drifted as
@@ -1355,39 +1361,7 @@ impl Simulation {
                 }
             });
         }
-        let nwall = self.candidates.len().div_ceil(WALL_CHUNK);
-        if self.wall_bufs.len() < nwall {
-            self.wall_bufs.resize_with(nwall, Default::default);
-        }
-        let p = &self.particles;
-        let wctx = WallContext {
-            pos: &p.pos,
-            vel: &p.vel,
-            omega: &p.omega,
-            radius: &p.radius,
-            mass: &p.mass,
-            material: &p.material,
-            mats: &self.materials,
-            shift_table: &self.shift_table,
-            dt: self.dt,
-            short: &self.short_contacts,
-            walls: &self.walls,
-            max_gap: self.max_gap,
-            old: &self.wall_contacts,
-            tris: &self.candidate_tris,
-            candidates: &self.candidates,
-        };
-        law.dispatch(WallLoop {
-            ctx: &wctx,
-            bufs: &mut self.wall_bufs[..nwall],
-        });
-        let mut results = std::mem::take(&mut self.wall_results);
-        results.clear();
-        for b in &self.wall_bufs[..nwall] {
-            results.extend_from_slice(&b.out);
-        }
-        self.wall_results = std::mem::replace(&mut self.wall_contacts, results);
-        self.stats.wall_contacts = self.wall_contacts.len();
+        self.wall_pass();
 
         let Particles {
             pos,
