@@ -56,11 +56,18 @@ fn proof_suite_small_seeded() {
         f("single_named_first_distinguishable")
     );
     // Leave-one-effect-out: no confident hand-over where the remaining library holds no
-    // exact alias of the left-out effect.
+    // exact alias of the left-out effect; and, since an effect the data cannot tell from a
+    // generic constant or scale is never confident, none where it does either (the
+    // rolling resistance / offset pair).
     assert!(
         f("leave_out_confident_wrong_unaliased") <= 0.1,
         "leave-out confident wrong: {}",
         f("leave_out_confident_wrong_unaliased")
+    );
+    assert!(
+        f("leave_out_confident_wrong") <= 0.1,
+        "leave-out confident wrong, all: {}",
+        f("leave_out_confident_wrong")
     );
     assert!(
         f("out_of_library_confident") <= 0.35,
@@ -111,8 +118,11 @@ fn diagnoses_the_clay_file() {
     ] {
         assert!(dir.join(f).exists(), "{f} not written");
     }
+    // The best partial model is checked against a generic constant and scale.
+    assert!(!d["generic"].as_array().unwrap().is_empty());
     let md = std::fs::read_to_string(dir.join("clay.md")).unwrap();
     assert!(md.contains("What the data cannot decide"));
+    assert!(md.contains("Generic alternatives"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

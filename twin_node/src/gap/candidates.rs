@@ -59,6 +59,41 @@ impl Effect {
         }
     }
 
+    /// Plain-words name (for report sentences).
+    pub fn label(self) -> &'static str {
+        match self {
+            Effect::FrictionReduction => "vibration friction reduction",
+            Effect::SoilInertia => "soil inertia",
+            Effect::RollingResistance => "rolling resistance",
+            Effect::SoilStrength => "soil strength",
+            Effect::DepthOffset => "digging-depth error",
+            Effect::MeasurementLag => "load-cell lag",
+            Effect::SensorGain => "load-cell gain",
+            Effect::SensorOffset => "load-cell offset",
+        }
+    }
+
+    /// The experiment that measures this effect on its own (what separates it from any
+    /// unmodelled effect of the same shape on steady means).
+    pub fn isolating_experiment(self) -> &'static str {
+        match self {
+            Effect::FrictionReduction => {
+                "vibration on/off and amplitude steps at fixed speed (friction reduction follows the velocity ratio)"
+            }
+            Effect::SoilInertia => {
+                "constant-depth speed steps within one pass, over a wider speed range (soil inertia grows with v²)"
+            }
+            Effect::RollingResistance => "tow with the shovel lifted (rolling resistance alone)",
+            Effect::SoilStrength => "cone-index and moisture logs along the passes (soil strength)",
+            Effect::DepthOffset => "the digging depth measured (hitch position / depth roller)",
+            Effect::MeasurementLag => {
+                "setpoint steps logged as time series (a lag shows in the step response)"
+            }
+            Effect::SensorGain => "a load-cell check with a known pull (reference dynamometer)",
+            Effect::SensorOffset => "a zero reading at standstill (offset)",
+        }
+    }
+
     /// Parses a short name.
     #[cfg(test)]
     pub fn from_name(s: &str) -> Option<Effect> {
@@ -188,6 +223,56 @@ impl Effect {
                 gain: 1.0 + m.gain,
                 offset_n: m.offset,
             },
+        }
+    }
+}
+
+/// A generic nuisance signature: the shape any unmodelled effect of a whole class leaves on
+/// steady means. The library can never be complete for these classes ("something adds a
+/// constant force", "something scales the draught"), so a library effect whose column the
+/// data cannot tell from one of them is not identifiable against unmodelled effects.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Generic {
+    /// A constant additive force, N (column 1).
+    Constant,
+    /// A proportional scale of the twin's own draught profile (column = twin draught).
+    Scale,
+}
+
+impl Generic {
+    /// Both classes.
+    pub const ALL: [Generic; 2] = [Generic::Constant, Generic::Scale];
+
+    /// Short name (as in JSON).
+    pub fn name(self) -> &'static str {
+        match self {
+            Generic::Constant => "constant",
+            Generic::Scale => "scale",
+        }
+    }
+
+    /// The column at emulator point `i`, N per unit (N; fraction of the twin's draught).
+    pub fn column(self, em: &Emulator, i: usize) -> f64 {
+        match self {
+            Generic::Constant => 1.0,
+            Generic::Scale => em.points[i].base_n,
+        }
+    }
+
+    /// "a constant force of +2000 N" / "a scale of ×1.050 on the twin's draught".
+    pub fn describe(self, v: f64) -> String {
+        match self {
+            Generic::Constant => format!("a constant force of {v:+.0} N"),
+            Generic::Scale => format!("a scale of ×{:.3} on the twin's draught", 1.0 + v),
+        }
+    }
+
+    /// "any constant effect" / "any effect proportional to the twin's draught".
+    pub fn class(self) -> &'static str {
+        match self {
+            Generic::Constant => "any constant effect",
+            Generic::Scale => "any effect proportional to the twin's draught",
         }
     }
 }

@@ -20,9 +20,16 @@
 //! 5. **Identifiability**: cosines of the columns on the observed design, the condition
 //!    number, profile likelihoods, the smallest detectable magnitude of each effect; confounded
 //!    pairs with the experiment that separates them.
-//! 6. **Shrinkage**: held-out gap before and after the chosen model, fold SEs.
+//! 6. **Generic alternatives**: the library can never be complete for "something adds a
+//!    constant force" or "something scales the draught". Each effect of the reported model is
+//!    replaced by a generic constant and by a generic scale of the twin's own draught (its
+//!    magnitude prior = the effect's prior mapped onto the generic column, so the Bayes factor
+//!    weighs shape only); where the replacement stays in the 95 % credible set of the two
+//!    (same GLS noise model, same [`CONFIDENT`] level as "equally good"), the effect is not
+//!    identifiable against unmodelled effects of that class: reported, never confident.
+//! 7. **Shrinkage**: held-out gap before and after the chosen model, fold SEs.
 
-use super::candidates::{separating_experiment, Effect};
+use super::candidates::{separating_experiment, Effect, Generic};
 use super::emulator::{Emulator, Magnitudes};
 use super::field::{levels, FieldPoint};
 use super::linalg::{bounded_lsq, chi2_quantile, log_evidence, t975};
@@ -554,6 +561,20 @@ pub struct Identifiability {
     /// DEM-derived columns whose sign contradicts the physics at most observed points: the
     /// twin's response to that effect is not trustworthy, so no confident attribution to it.
     pub physics_flags: Vec<(Effect, String)>,
+    /// Weighted cosine of every visible effect's column with each generic nuisance signature
+    /// (a constant force, a scale of the twin's draught) on the design.
+    pub generic_cosines: Vec<GenericCosine>,
+}
+
+/// Cosine of an effect's column with a generic signature on the design.
+#[derive(Clone, Debug, Serialize)]
+pub struct GenericCosine {
+    /// Effect.
+    pub effect: Effect,
+    /// Generic signature.
+    pub generic: Generic,
+    /// Weighted (uncentred) cosine; |cos| ≥ [`CONFOUND_COSINE`]: aliased on this design.
+    pub cosine: f64,
 }
 
 /// Smallest detectable magnitude of one effect.
@@ -672,6 +693,28 @@ pub fn identifiability(
             cols.push(c.iter().map(|x| x / norm).collect::<Vec<f64>>());
         }
     }
+    let generic_cols: Vec<(Generic, Vec<f64>)> = Generic::ALL
+        .iter()
+        .map(|&g| {
+            let raw: Vec<f64> = obs.iter().map(|o| g.column(em, o.em)).collect();
+            let c = whiten(obs, &all, std::slice::from_ref(&raw))
+                .pop()
+                .expect("one column");
+            let norm = c.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300);
+            (g, c.iter().map(|x| x / norm).collect())
+        })
+        .collect();
+    let generic_cosines = effects
+        .iter()
+        .zip(&cols)
+        .flat_map(|(&e, c)| {
+            generic_cols.iter().map(move |(g, gc)| GenericCosine {
+                effect: e,
+                generic: *g,
+                cosine: c.iter().zip(gc).map(|(x, y)| x * y).sum(),
+            })
+        })
+        .collect();
     let k = effects.len();
     let cosine: Vec<Vec<f64>> = (0..k)
         .map(|a| {
@@ -732,7 +775,152 @@ pub fn identifiability(
         pair_profiles,
         detection_limits,
         physics_flags,
+        generic_cosines,
     }
+}
+
+/// One effect of a model checked against a generic nuisance signature.
+#[derive(Clone, Debug, Serialize)]
+pub struct GenericCheck {
+    /// The model checked (the reported model, or an equally-good single).
+    pub model: Vec<Effect>,
+    /// Its member replaced by the generic signature.
+    pub effect: Effect,
+    /// The generic signature.
+    pub generic: Generic,
+    /// Weighted cosine of the effect's and the generic's columns on the design.
+    pub cosine: f64,
+    /// Generic magnitude in the replacement model, fitted on all points (N for a constant,
+    /// fraction of the twin's draught for a scale).
+    pub magnitude: f64,
+    /// Prior range of the generic magnitude: the effect's prior mapped onto the generic
+    /// column by the GLS projection, so both carry the same prior on the size of the gap
+    /// they can explain and the Bayes factor weighs the shape of the columns only.
+    pub prior: (f64, f64),
+    /// ln Bayes factor of the model against the model with the effect replaced.
+    pub log_bayes_factor: f64,
+    /// Posterior probability of the model against the replacement (equal prior odds).
+    pub probability: f64,
+    /// The replacement stays in the [`CONFIDENT`] credible set of the two (probability <
+    /// [`CONFIDENT`]): the data cannot tell the effect from unmodelled effects of the
+    /// generic class, so it is never a confident attribution.
+    pub indistinguishable: bool,
+}
+
+/// Replaces `e` in `model` by the generic signature `g` and compares the evidence (same
+/// whitening and evidence integral as the ranking). `None` when the columns are orthogonal on
+/// the design (the generic cannot mimic the effect at all).
+pub fn generic_check(
+    em: &Emulator,
+    obs: &[Obs],
+    model: &[Effect],
+    e: Effect,
+    g: Generic,
+) -> Option<GenericCheck> {
+    let pos = model.iter().position(|x| *x == e)?;
+    let all: Vec<usize> = (0..obs.len()).collect();
+    let raw = vec![
+        obs.iter().map(|o| g.column(em, o.em)).collect::<Vec<f64>>(),
+        obs.iter().map(|o| e.column(em, o.em)).collect(),
+    ];
+    let w = whiten(obs, &all, &raw);
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let (gg, ge, ee) = (dot(&w[0], &w[0]), dot(&w[0], &w[1]), dot(&w[1], &w[1]));
+    if gg <= 1e-300 || ee <= 1e-300 {
+        return None;
+    }
+    let cosine = ge / (gg * ee).sqrt();
+    if cosine.abs() < 1e-6 {
+        return None;
+    }
+    // GLS projection of the effect's column on the generic one: θ·col ≈ (kθ)·generic.
+    let k = ge / gg;
+    let (lo, hi) = e.bounds();
+    let prior = if k > 0.0 {
+        (k * lo, k * hi)
+    } else {
+        (k * hi, k * lo)
+    };
+    let (wv, y) = whitened(em, obs, model, &all);
+    let bounds: Vec<(f64, f64)> = model.iter().map(|x| x.bounds()).collect();
+    let le_model = log_evidence(&wv, &y, &bounds);
+    let mut wr = wv;
+    wr[pos] = w[0].clone();
+    let mut br = bounds;
+    br[pos] = prior;
+    let le_rep = log_evidence(&wr, &y, &br);
+    let fit = bounded_lsq(&wr, &y, &vec![1.0; obs.len()], &br);
+    let lbf = le_model - le_rep;
+    let probability = 1.0 / (1.0 + (-lbf).exp());
+    Some(GenericCheck {
+        model: model.to_vec(),
+        effect: e,
+        generic: g,
+        cosine,
+        magnitude: fit.theta[pos],
+        prior,
+        log_bayes_factor: lbf,
+        probability,
+        indistinguishable: probability < CONFIDENT,
+    })
+}
+
+/// Plain-words sentences for the generic classes that `model`'s effects cannot be told from:
+/// "a constant force of +X N explains the data as well; A and B cannot be told apart from
+/// each other or from any constant effect on these data; to separate them: …". The group
+/// holds the model's indistinguishable members and the equally-good singles `eq` that the
+/// same class mimics as well.
+pub fn generic_sentences(checks: &[GenericCheck], model: &[Effect], eq: &[Effect]) -> Vec<String> {
+    let mut out = Vec::new();
+    for g in Generic::ALL {
+        let hit: Vec<&GenericCheck> = checks
+            .iter()
+            .filter(|c| c.generic == g && c.model == model && c.indistinguishable)
+            .collect();
+        let Some(first) = hit.first() else {
+            continue;
+        };
+        let mut group: Vec<Effect> = hit.iter().map(|c| c.effect).collect();
+        for c in checks.iter().filter(|c| {
+            c.generic == g
+                && c.indistinguishable
+                && c.model.len() == 1
+                && c.model != model
+                && eq.contains(&c.effect)
+        }) {
+            if !group.contains(&c.effect) {
+                group.push(c.effect);
+            }
+        }
+        let join = |v: Vec<&str>, last: &str| -> String {
+            match v.len() {
+                0 => String::new(),
+                1 => v[0].to_string(),
+                n => format!("{}{last}{}", v[..n - 1].join(", "), v[n - 1]),
+            }
+        };
+        let list = join(group.iter().map(|e| e.label()).collect(), " and ");
+        let experiments = join(
+            group.iter().map(|e| e.isolating_experiment()).collect(),
+            " and ",
+        );
+        out.push(format!(
+            "{} explains the data {}; {list} cannot be told apart {}from {} on these data; to separate them: {experiments}",
+            g.describe(first.magnitude),
+            if first.probability < 1.0 - CONFIDENT {
+                "better"
+            } else {
+                "as well"
+            },
+            if group.len() > 1 {
+                "from each other or "
+            } else {
+                ""
+            },
+            g.class()
+        ));
+    }
+    out
 }
 
 /// Posterior probability of one model.
@@ -955,11 +1143,18 @@ pub struct Diagnosis {
     /// probable first.
     pub posterior: Vec<ModelProbability>,
     /// The attribution is confident: the chosen model holds at least [`CONFIDENT`] of the
-    /// posterior, no fitted magnitude conflicts with its prior and no chosen effect's twin
-    /// column contradicts its physical sign. Anything else is reported as a group.
+    /// posterior, no fitted magnitude conflicts with its prior, no chosen effect's twin
+    /// column contradicts its physical sign and no chosen effect is indistinguishable from a
+    /// generic constant or scale ([`GenericCheck`]). Anything else is reported as a group.
     pub confident: bool,
     /// Why the attribution is not confident (empty when it is or when nothing is attributed).
     pub caveats: Vec<String>,
+    /// Each effect of the reported model (and each equally-good single) against a generic
+    /// constant force and a generic scale of the twin's draught.
+    pub generic: Vec<GenericCheck>,
+    /// The same in plain words, one sentence per generic class the reported model's effects
+    /// cannot be told from (empty when none).
+    pub generic_summary: Vec<String>,
     /// Identifiability report.
     pub identifiability: Identifiability,
     /// Held-out shrinkage of the chosen (or best partial) model.
@@ -1104,6 +1299,38 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
                 caveats.push(format!("{}: {why}", e.name()));
             }
         }
+    }
+    let mut generic = Vec::new();
+    if let Some(m) = &shown {
+        for &e in &m.effects {
+            generic.extend(
+                Generic::ALL
+                    .iter()
+                    .filter_map(|&g| generic_check(em, &obs, &m.effects, e, g)),
+            );
+        }
+    }
+    for &e in &equally_good {
+        generic.extend(
+            Generic::ALL
+                .iter()
+                .filter_map(|&g| generic_check(em, &obs, &[e], e, g)),
+        );
+    }
+    if let (Some(m), Verdict::Attributed) = (&chosen_model, verdict) {
+        for c in generic
+            .iter()
+            .filter(|c| c.model == m.effects && c.indistinguishable)
+        {
+            caveats.push(format!(
+                "{}: {} explains the data {} (posterior {:.2} against it, < {:.2}): not identifiable against unmodelled effects of that class",
+                c.effect.name(),
+                c.generic.describe(c.magnitude),
+                if c.probability < 1.0 - CONFIDENT { "better" } else { "as well" },
+                c.probability,
+                CONFIDENT
+            ));
+        }
         confident = caveats.is_empty();
     }
     let shrink = shown.as_ref().map(|m| {
@@ -1114,6 +1341,10 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
             .collect();
         shrinkage("emulator", pp, folds.len())
     });
+    let generic_said = shown
+        .as_ref()
+        .map(|m| generic_sentences(&generic, &m.effects, &equally_good))
+        .unwrap_or_default();
     let summary = summarise(
         &bd,
         verdict,
@@ -1121,6 +1352,7 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
         &magnitudes,
         &equally_good,
         confident,
+        &generic_said,
         &ident,
         shrink.as_ref(),
         n,
@@ -1139,6 +1371,8 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
         posterior,
         confident,
         caveats,
+        generic,
+        generic_summary: generic_said,
         identifiability: ident,
         shrinkage: shrink,
         summary,
@@ -1169,6 +1403,7 @@ fn summarise(
     m: &Magnitudes,
     eq: &[Effect],
     confident: bool,
+    generic: &[String],
     id: &Identifiability,
     sh: Option<&Shrinkage>,
     n: f64,
@@ -1194,13 +1429,24 @@ fn summarise(
                 s += &format!(" The data cannot tell it apart from {}.", names(eq));
             }
             if !confident {
-                s += " Not a confident attribution (see the caveats).";
+                if generic.is_empty() {
+                    s += " Not a confident attribution (see the caveats).";
+                } else {
+                    s += &format!(
+                        " Not a confident attribution: {} (see the caveats).",
+                        generic.join(". ")
+                    );
+                }
             }
         }
         Verdict::Unexplained => {
             s += "No library effect or pair explains it on held-out blocks without leaving structure: unexplained";
             if !chosen.is_empty() {
-                s += &format!(" (best partial: {})", names(chosen));
+                s += &format!(" (best partial: {}", names(chosen));
+                for g in generic {
+                    s += &format!("; {g}");
+                }
+                s += ")";
             }
             s += ".";
         }
@@ -1314,14 +1560,14 @@ mod tests {
             Effect::SensorOffset
         };
         assert!(d.equally_good.contains(&other), "{:?}", d.equally_good);
-        // −2500 N: rolling resistance cannot be negative, so the offset is confident.
+        // −2500 N: rolling resistance cannot be negative, so the library favours the offset
+        // (but a constant is never confident: see generic_constant_is_never_confident).
         let m = Magnitudes {
             offset: -2500.0,
             ..Magnitudes::default()
         };
         let d = diagnose(&field_from(&em, &m, 1.0), &em, &opt).unwrap();
         assert_eq!(d.chosen, [Effect::SensorOffset]);
-        assert!(d.confident, "{:?}", d.caveats);
         assert!(p(&d, Effect::SensorOffset) > 0.99);
         // Beyond the offset prior (±3000 N) with rolling resistance left out: the fit sits on
         // the bound and the data ask for more, a prior–data conflict.
@@ -1343,6 +1589,87 @@ mod tests {
         let obs = align(&field_from(&em, &m, 1.0), &em, 0.02).unwrap();
         let s = score_model(&em, &obs, &f, &[Effect::SensorOffset], None);
         assert!(prior_conflicts(&em, &obs, &s).is_empty());
+    }
+
+    #[test]
+    fn generic_constant_is_never_confident() {
+        let em = Emulator::from_cache(&synthetic_cache("twin", 1, 0.0)).unwrap();
+        let opt = Options::default();
+        // An offset-only residual: attributed to the offset (named first, the library holds
+        // no other negative constant), but a generic constant force explains it as well, so
+        // not confident.
+        let m = Magnitudes {
+            offset: -2500.0,
+            ..Magnitudes::default()
+        };
+        let d = diagnose(&field_from(&em, &m, 1.0), &em, &opt).unwrap();
+        assert_eq!(d.verdict, Verdict::Attributed);
+        assert_eq!(d.chosen, [Effect::SensorOffset]);
+        assert!(!d.confident);
+        let c = d
+            .generic
+            .iter()
+            .find(|c| c.generic == Generic::Constant && c.model == [Effect::SensorOffset])
+            .unwrap();
+        assert!(
+            c.indistinguishable && (c.probability - 0.5).abs() < 1e-6,
+            "{c:?}"
+        );
+        assert!((c.magnitude + 2500.0).abs() < 50.0, "{c:?}");
+        assert!(
+            d.caveats.iter().any(|c| c.contains("constant force")),
+            "{:?}",
+            d.caveats
+        );
+        assert!(
+            d.summary.contains("a constant force of -25")
+                && d.summary
+                    .contains("cannot be told apart from any constant effect")
+                && d.summary.contains("standstill"),
+            "{}",
+            d.summary
+        );
+        // +2000 N: rolling resistance and offset, a group, both aliased with a constant.
+        let m = Magnitudes {
+            offset: 2000.0,
+            ..Magnitudes::default()
+        };
+        let d = diagnose(&field_from(&em, &m, 1.0), &em, &opt).unwrap();
+        assert!(!d.confident);
+        assert!(
+            d.summary.contains("rolling resistance and load-cell offset cannot be told apart from each other or from any constant effect")
+                || d.summary.contains("load-cell offset and rolling resistance cannot be told apart from each other or from any constant effect"),
+            "{}",
+            d.summary
+        );
+        assert!(d.summary.contains("lifted"), "{}", d.summary);
+        // A v²-shaped soil-inertia residual is not a constant or a scale: still confident.
+        let m = Magnitudes {
+            inertia: 10.0,
+            ..Magnitudes::default()
+        };
+        let d = diagnose(&field_from(&em, &m, 1.0), &em, &opt).unwrap();
+        assert_eq!(d.chosen, [Effect::SoilInertia]);
+        assert!(d.confident, "{:?}", d.caveats);
+        assert!(d.generic_summary.is_empty());
+        assert!(d
+            .generic
+            .iter()
+            .filter(|c| c.effect == Effect::SoilInertia)
+            .all(|c| !c.indistinguishable && c.probability >= CONFIDENT));
+        // The design-level aliases: the offset is the constant, the gain is the scale.
+        let gc = |e: Effect, g: Generic| {
+            d.identifiability
+                .generic_cosines
+                .iter()
+                .find(|c| c.effect == e && c.generic == g)
+                .unwrap()
+                .cosine
+        };
+        assert!((gc(Effect::SensorOffset, Generic::Constant) - 1.0).abs() < 1e-9);
+        assert!((gc(Effect::RollingResistance, Generic::Constant) - 1.0).abs() < 1e-9);
+        assert!((gc(Effect::SensorGain, Generic::Scale) - 1.0).abs() < 1e-9);
+        assert!(gc(Effect::SoilInertia, Generic::Constant) < CONFOUND_COSINE);
     }
 
     #[test]

@@ -385,13 +385,44 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
     }
     if d.verdict == Verdict::Attributed {
         if d.confident {
-            let _ = writeln!(s, "\nThe attribution is **confident** (posterior ≥ {:.2}, no prior conflict, no physics flag).", super::diagnose::CONFIDENT);
+            let _ = writeln!(s, "\nThe attribution is **confident** (posterior ≥ {:.2}, no prior conflict, no physics flag, not mimicked by a generic constant or scale).", super::diagnose::CONFIDENT);
         } else {
             let _ = writeln!(
                 s,
                 "\nThe attribution is **not confident**: {}.",
                 d.caveats.join("; ")
             );
+        }
+    }
+    if !d.generic.is_empty() {
+        let _ = writeln!(s, "\n**Generic alternatives.** The library can never be complete for \"something adds a constant force\" or \"something scales the draught\". Each effect of the {} model is replaced by a generic constant force and by a generic scale of the twin's own draught, whose magnitude prior is the effect's prior mapped onto the generic column (the same prior on the size of the gap, so the Bayes factor weighs the shape only); where the replacement stays in the {:.0} % credible set of the two (same noise model and level as \"equally good\"), the effect cannot be told from unmodelled effects of that class and is never a confident attribution.\n",
+            if d.verdict == Verdict::Attributed { "chosen" } else { "best partial" }, 100.0 * super::diagnose::CONFIDENT);
+        let _ = writeln!(s, "| model | effect replaced | by | cos on design | generic magnitude | ln Bayes factor | P(model vs generic) | told apart |\n|---|---|---|---|---|---|---|---|");
+        for c in &d.generic {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {:.3} | {} | {:+.2} | {:.2} | {} |",
+                names(&c.model),
+                c.effect.name(),
+                c.generic.name(),
+                c.cosine,
+                c.generic.describe(c.magnitude),
+                c.log_bayes_factor,
+                c.probability,
+                if c.indistinguishable { "**no**" } else { "yes" }
+            );
+        }
+        let said = &d.generic_summary;
+        if !said.is_empty() {
+            let _ = writeln!(s);
+        }
+        for g in said {
+            let mut cs = g.chars();
+            let first = cs
+                .next()
+                .map(|c| c.to_uppercase().to_string())
+                .unwrap_or_default();
+            let _ = writeln!(s, "- {first}{}.", cs.as_str());
         }
     }
     let _ = writeln!(s, "\nPosterior probability of each single explanation (evidence: GLS likelihood integrated over the prior range of the magnitude, which carries the Occam factor a BIC penalty approximates; prior ½ on the twin as is, ½ shared by the effects). It says which effect the data favour *if* one library effect acts; the verdict above also needs the held-out and lack-of-fit tests.\n");
@@ -435,6 +466,21 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
             cpair.b.name(),
             cpair.cosine,
             cpair.experiment
+        );
+    }
+    for gc in id
+        .generic_cosines
+        .iter()
+        .filter(|g| g.cosine.abs() >= super::diagnose::CONFOUND_COSINE)
+    {
+        let _ = writeln!(
+            s,
+            "- **{} ~ {}** (cos {:.3}): steady means on this design cannot tell it from {} outside the library; separate by {}.",
+            gc.effect.name(),
+            gc.generic.class(),
+            gc.cosine,
+            gc.generic.class(),
+            gc.effect.isolating_experiment()
         );
     }
     for (e, why) in &id.invisible {

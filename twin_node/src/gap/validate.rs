@@ -643,7 +643,7 @@ pub fn format_confusion(s: &SuiteScores) -> String {
     }
     let _ = writeln!(
         o,
-        "confusion, leave-one-effect-out: handed to, confident/all (confident = posterior ≥ 0.95, no prior conflict, no physics flag)"
+        "confusion, leave-one-effect-out: handed to, confident/all (confident = posterior ≥ 0.95, no prior conflict, no physics flag, no generic alias)"
     );
     header(&mut o, "left out (injected)");
     for e in Effect::ALL {
