@@ -51,6 +51,11 @@ pub struct BenchArgs {
     /// Steps of the case-B physics run (0.4 s at 3.2e-5 s); means over t = 0.2–0.4 s.
     #[arg(long, default_value_t = 12_500)]
     physics_steps: u64,
+    /// Realisations of the case-B physics run, averaged: realisation k > 0 starts from the
+    /// bed with every particle moved by a seeded displacement of at most 0.1 µm (the same
+    /// state to 2e-5 of a radius, another chaotic trajectory).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
+    physics_seeds: u64,
     /// Also measure cost per particle-step from 20,000 to 160,000 particles (replicated bed).
     #[arg(long)]
     scaling: bool,
@@ -63,6 +68,9 @@ pub struct BenchArgs {
     /// Internal: bed replication (nx,ny) for the scaling runs.
     #[arg(long, hide = true, value_delimiter = ',', default_values = ["1", "1"])]
     replicate: Vec<usize>,
+    /// Internal: realisation of the bed (0 = as settled).
+    #[arg(long, hide = true, default_value_t = 0)]
+    perturb: u64,
 }
 
 /// One result line.
@@ -87,6 +95,11 @@ struct Record {
     fx_per_0_1s_window_n: Option<Vec<f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     fx_by_phase_n: Option<Vec<f64>>,
+    /// Case B: mean Fx and Fz of each realisation (`--physics-seeds`), N.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    fx_seeds_n: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    fz_seeds_n: Option<Vec<f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     replicate: Option<[usize; 2]>,
     /// Scaling runs: cost per particle-step relative to the first (20,000-particle) run.
@@ -123,7 +136,8 @@ fn worker(a: &BenchArgs) -> Result<Record> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()?;
-    let bed = parse_xyzr(BED, 0)?;
+    let mut bed = parse_xyzr(BED, 0)?;
+    perturb(&mut bed, a.perturb);
     let (nx, ny) = (
         a.replicate[0].max(1),
         a.replicate.get(1).copied().unwrap_or(1).max(1),
@@ -177,6 +191,8 @@ fn worker(a: &BenchArgs) -> Result<Record> {
             mean_fz_n: None,
             fx_per_0_1s_window_n: None,
             fx_by_phase_n: None,
+            fx_seeds_n: None,
+            fz_seeds_n: None,
             replicate: (nx * ny > 1).then_some([nx, ny]),
             cost_vs_smallest: None,
         };
@@ -218,6 +234,28 @@ fn worker(a: &BenchArgs) -> Result<Record> {
     })
 }
 
+/// Moves every particle by a displacement of at most 0.1 µm per axis, seeded by `seed`
+/// (none for 0): another realisation of the same settled bed.
+fn perturb(bed: &mut [dem_core::particles::ParticleInit], seed: u64) {
+    if seed == 0 {
+        return;
+    }
+    // SplitMix64: a fixed, well-mixed sequence per (seed, particle).
+    let mix = |mut z: u64| {
+        z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    };
+    for (i, p) in bed.iter_mut().enumerate() {
+        for a in 0..3 {
+            let z = mix(seed.wrapping_mul(0x1_0000_0001) ^ (3 * i as u64 + a as u64));
+            let u = (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+            p.pos[a] += 1e-7 * u;
+        }
+    }
+}
+
 fn print(r: &Record, f: Format) -> Result<()> {
     match f {
         Format::Json => println!("{}", serde_json::to_string(r)?),
@@ -229,6 +267,12 @@ fn print(r: &Record, f: Format) -> Result<()> {
             );
             if let (Some(fx), Some(fz)) = (r.mean_fx_n, r.mean_fz_n) {
                 line += &format!("; blade mean Fx {fx:.2} N, Fz {fz:.2} N over t = 0.2-0.4 s");
+            }
+            if let (Some(fx), Some(fz)) = (&r.fx_seeds_n, &r.fz_seeds_n) {
+                line += &format!(
+                    " (mean of {} realisations: Fx {fx:.2?}, Fz {fz:.2?})",
+                    fx.len()
+                );
             }
             if let Some(w) = &r.fx_per_0_1s_window_n {
                 line += &format!("; Fx per 0.1 s {w:.1?}");
@@ -242,15 +286,29 @@ fn print(r: &Record, f: Format) -> Result<()> {
     Ok(())
 }
 
-fn child(
-    exe: &std::path::Path,
+/// One configuration for a worker process.
+#[derive(Clone, Copy)]
+struct Job<'a> {
     case: Case,
-    rolling: &str,
+    rolling: &'a str,
     threads: usize,
     steps: u64,
     physics: u64,
     rep: [usize; 2],
-) -> Result<Record> {
+    perturb: u64,
+}
+
+/// Runs `job` in a fresh process (so its peak RSS is its own).
+fn child(exe: &std::path::Path, job: Job) -> Result<Record> {
+    let Job {
+        case,
+        rolling,
+        threads,
+        steps,
+        physics,
+        rep,
+        perturb,
+    } = job;
     let out = std::process::Command::new(exe)
         .args(["bench", "--worker"])
         .args([
@@ -265,6 +323,7 @@ fn child(
         .args(["--steps", &steps.to_string()])
         .args(["--physics-steps", &physics.to_string()])
         .args(["--replicate", &format!("{},{}", rep[0], rep[1])])
+        .args(["--perturb", &perturb.to_string()])
         .output()
         .context("starting the benchmark worker")?;
     if !out.status.success() {
@@ -305,9 +364,33 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 } else {
                     0
                 };
-                let r = child(&exe, case, rolling, t, a.steps, ph, [1, 1])?;
+                let job = Job {
+                    case,
+                    rolling,
+                    threads: t,
+                    steps: a.steps,
+                    physics: ph,
+                    rep: [1, 1],
+                    perturb: 0,
+                };
+                let r = child(&exe, job)?;
                 if ph > 0 {
-                    physics = Some(r.clone());
+                    let mut p = r.clone();
+                    if a.physics_seeds > 1 {
+                        let (mut fx, mut fz) = (vec![p.mean_fx_n], vec![p.mean_fz_n]);
+                        for k in 1..a.physics_seeds {
+                            let q = child(&exe, Job { perturb: k, ..job })?;
+                            fx.push(q.mean_fx_n);
+                            fz.push(q.mean_fz_n);
+                        }
+                        let all = |v: Vec<Option<f64>>| v.into_iter().collect::<Option<Vec<f64>>>();
+                        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+                        p.fx_seeds_n = all(fx);
+                        p.fz_seeds_n = all(fz);
+                        p.mean_fx_n = p.fx_seeds_n.as_deref().map(mean);
+                        p.mean_fz_n = p.fz_seeds_n.as_deref().map(mean);
+                    }
+                    physics = Some(p);
                 }
                 records.push(r);
             }
@@ -318,6 +401,8 @@ pub fn run(a: BenchArgs) -> Result<()> {
                     r.mean_fz_n = p.mean_fz_n;
                     r.fx_per_0_1s_window_n.clone_from(&p.fx_per_0_1s_window_n);
                     r.fx_by_phase_n.clone_from(&p.fx_by_phase_n);
+                    r.fx_seeds_n.clone_from(&p.fx_seeds_n);
+                    r.fz_seeds_n.clone_from(&p.fz_seeds_n);
                 }
                 print(&r, a.format)?;
             }
@@ -328,7 +413,16 @@ pub fn run(a: BenchArgs) -> Result<()> {
         let steps = (a.steps / 5).max(500);
         let mut base = None;
         for rep in [[1, 1], [2, 1], [2, 2], [4, 2]] {
-            let mut r = child(&exe, Case::A, &rolling, max_threads, steps, 0, rep)?;
+            let job = Job {
+                case: Case::A,
+                rolling: &rolling,
+                threads: max_threads,
+                steps,
+                physics: 0,
+                rep,
+                perturb: 0,
+            };
+            let mut r = child(&exe, job)?;
             let b = *base.get_or_insert(r.ns_per_particle_step);
             r.cost_vs_smallest = Some(r.ns_per_particle_step / b);
             // Marks every scaling run, the unreplicated one too, apart from the main table.
