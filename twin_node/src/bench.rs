@@ -52,8 +52,9 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 12_500)]
     physics_steps: u64,
     /// Realisations of the case-B physics run, averaged: realisation k > 0 starts from the
-    /// bed with every particle moved by a seeded displacement of at most 0.1 µm (the same
-    /// state to 2e-5 of a radius, another chaotic trajectory).
+    /// bed with every particle moved by a seeded displacement of at most 10 µm per axis
+    /// (0.2 % of a radius, a few settled overlaps: another initial state of the same bed;
+    /// 0.1 µm left the trajectories correlated over the 0.4 s).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
     physics_seeds: u64,
     /// Also measure cost per particle-step from 20,000 to 160,000 particles (replicated bed).
@@ -234,8 +235,8 @@ fn worker(a: &BenchArgs) -> Result<Record> {
     })
 }
 
-/// Moves every particle by a displacement of at most 0.1 µm per axis, seeded by `seed`
-/// (none for 0): another realisation of the same settled bed.
+/// Moves every particle by a displacement of at most 10 µm per axis, seeded by `seed`
+/// (none for 0): another initial state of the same settled bed.
 fn perturb(bed: &mut [dem_core::particles::ParticleInit], seed: u64) {
     if seed == 0 {
         return;
@@ -251,7 +252,7 @@ fn perturb(bed: &mut [dem_core::particles::ParticleInit], seed: u64) {
         for a in 0..3 {
             let z = mix(seed.wrapping_mul(0x1_0000_0001) ^ (3 * i as u64 + a as u64));
             let u = (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
-            p.pos[a] += 1e-7 * u;
+            p.pos[a] += 1e-5 * u;
         }
     }
 }
