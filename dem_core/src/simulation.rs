@@ -21,7 +21,9 @@
 //! in the last step) and computes the kinematics' square roots and divisions two at a time.
 //! On x86-64 CPUs with AVX2 the pair and sum passes run a copy compiled for AVX2: the same
 //! operations in VEX form (no fused multiply-adds), so the same bits on any x86-64 CPU.
-//! [`Simulation::run_with`] (and `run`) take a one-pass step (without bonds): the wall
+//! [`Simulation::run_with`] (and `run`) take a one-pass step (without bonds, on one thread
+//! or with at least 40,000 particles per thread; smaller beds fit in cache and share work
+//! better in the two-pass form): the wall
 //! contacts, then blocks of particles in parallel, each swept chunk by chunk: the chunk's
 //! pair forces, then the sums, closing half kick, and the next step's opening half kick and
 //! drift of every particle whose pairs are all done, while its data is in cache. A partner's
@@ -418,6 +420,7 @@ impl SimulationBuilder {
             short_contacts: AtomicU64::new(0),
             warnings: Vec::new(),
             sweep: None,
+            one_pass: None,
             shares_stale: true,
         };
         let r_max = sim.particles.max_radius().max(0.0);
@@ -564,6 +567,8 @@ pub struct Simulation {
     /// The blocks of the one-pass step ([`Simulation::sweep_step`]) for the current pair
     /// lists and thread count; made again after each neighbour build.
     sweep: Option<SweepPlan>,
+    /// Forces (`Some`) or leaves to the size rule (`None`) the one-pass step in `run`.
+    one_pass: Option<bool>,
     /// The two-pass step has run since the shared share array was last cleared of the ring
     /// pairs' slots.
     shares_stale: bool,
@@ -838,6 +843,14 @@ impl Simulation {
                 self.dt
             ));
         }
+    }
+
+    /// Which step `run` and `run_with` take between their first and last step: `Some(true)`
+    /// the one-pass step always (without bonds), `Some(false)` never, `None` by size (the
+    /// default: one thread, or at least 40,000 particles per thread). Results are the same
+    /// bits either way; this is for tests and benchmarks.
+    pub fn set_one_pass(&mut self, one_pass: Option<bool>) {
+        self.one_pass = one_pass;
     }
 
     /// Takes `n` steps.
@@ -1175,7 +1188,11 @@ impl Simulation {
     /// shares, gravity; in that order) next to the walls' loads.
     fn compute_forces(&mut self, kick: Option<f64>, drift: bool) -> Option<f64> {
         if let (Some(half), true, true) = (kick, drift, self.bonds.is_empty()) {
-            return Some(self.sweep_step(half));
+            let threads = rayon::current_num_threads();
+            let big = self.particles.len() >= SWEEP_MIN_PER_THREAD * threads;
+            if self.one_pass.unwrap_or(threads == 1 || big) {
+                return Some(self.sweep_step(half));
+            }
         }
         self.shares_stale = true;
         let law = self.law;
@@ -2305,6 +2322,12 @@ fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
     }
     count
 }
+
+/// Particles per thread from which `run` takes the one-pass step on several threads: below,
+/// the bed fits in cache and the two-pass step's finer work sharing wins (case A, 2
+/// threads: 20,000 particles 75-81 ns per particle-step two-pass against 106-114 one-pass;
+/// 160,000 particles 131 against 105). On one thread the one-pass step is never slower.
+const SWEEP_MIN_PER_THREAD: usize = 40_000;
 
 /// Particles per block of the one-pass step, about: enough that the particles deferred to
 /// after all blocks (those with a pair owned by an earlier block, about one slab of cells)

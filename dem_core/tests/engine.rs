@@ -324,7 +324,8 @@ fn snapshot(sim: &Simulation) -> Vec<(u64, [u64; 9])> {
 
 #[test]
 fn results_are_bit_identical_for_any_thread_count() {
-    let run = |threads: usize| {
+    // Both step kinds of `run` (one-pass and two-pass) on each thread count.
+    let run = |threads: usize, one_pass: Option<bool>| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -337,15 +338,21 @@ fn results_are_bit_identical_for_any_thread_count() {
                 RollingModel::from_name("epsd2").unwrap(),
             )
             .unwrap();
+            sim.set_one_pass(one_pass);
             sim.run(600).unwrap();
             let f = sim.wall_load(sim.wall_index("blade").unwrap()).force;
             (snapshot(&sim), f.x.to_bits(), sim.stats().rebuilds)
         })
     };
-    let one = run(1);
+    let one = run(1, None);
     assert!(one.2 > 1, "the run must cross neighbour rebuilds");
-    assert_eq!(one, run(2), "1 vs 2 threads");
-    assert_eq!(one, run(3), "1 vs 3 threads");
+    assert_eq!(one, run(1, Some(false)), "1 thread, two-pass");
+    for threads in [2, 3] {
+        for one_pass in [Some(true), Some(false)] {
+            let r = run(threads, one_pass);
+            assert!(one == r, "1 vs {threads} threads, one-pass {one_pass:?}");
+        }
+    }
 }
 
 #[test]
@@ -538,6 +545,8 @@ fn one_pass_runs_equal_single_steps_bit_for_bit() {
             .unwrap();
         pool.install(|| {
             let mut sim = falling_cloud();
+            // Small for the size rule: force the one-pass step.
+            sim.set_one_pass(Some(true));
             for &n in &pattern {
                 if fused {
                     sim.run(n).unwrap();
