@@ -614,65 +614,59 @@ pub fn format_confusion(s: &SuiteScores) -> String {
         }
         let _ = writeln!(o);
     };
-    let _ = writeln!(
-        o,
-        "confusion, single injections: named first, detectable/all trials"
+    // One table: a row per effect with trials of `kind`, a cell per verdict column.
+    let table = |o: &mut String,
+                 title: &str,
+                 first: &str,
+                 kind: fn(Effect) -> Injection,
+                 cell: &dyn Fn(&[&Trial], &str) -> String| {
+        let _ = writeln!(o, "{title}");
+        header(o, first);
+        for e in Effect::ALL {
+            let ts: Vec<&Trial> = s.trials.iter().filter(|t| t.injection == kind(e)).collect();
+            if ts.is_empty() {
+                continue;
+            }
+            let _ = write!(o, "{:<34}", e.name());
+            for c in &cols {
+                let here: Vec<&Trial> = ts.iter().copied().filter(|t| label(t) == *c).collect();
+                let text = if here.is_empty() {
+                    ".".to_string()
+                } else {
+                    cell(&here, c)
+                };
+                let _ = write!(o, " {text:>11}");
+            }
+            let _ = writeln!(o);
+        }
+    };
+    table(
+        &mut o,
+        "confusion, single injections: named first, detectable/all trials",
+        "injected",
+        Injection::Single,
+        &|here, _| {
+            let det = here.iter().filter(|t| t.detectable).count();
+            format!("{det}/{}", here.len())
+        },
     );
-    header(&mut o, "injected");
-    for e in Effect::ALL {
-        let ts: Vec<&Trial> = s
-            .trials
-            .iter()
-            .filter(|t| t.injection == Injection::Single(e))
-            .collect();
-        if ts.is_empty() {
-            continue;
-        }
-        let _ = write!(o, "{:<34}", e.name());
-        for c in &cols {
-            let all = ts.iter().filter(|t| label(t) == *c).count();
-            let det = ts.iter().filter(|t| t.detectable && label(t) == *c).count();
-            let cell = if all == 0 {
-                ".".to_string()
-            } else {
-                format!("{det}/{all}")
-            };
-            let _ = write!(o, " {cell:>11}");
-        }
-        let _ = writeln!(o);
-    }
-    let _ = writeln!(
-        o,
-        "confusion, leave-one-effect-out: handed to, confident/all (confident = posterior ≥ 0.95, no prior conflict, no physics flag, no generic alias)"
-    );
-    header(&mut o, "left out (injected)");
-    for e in Effect::ALL {
-        let ts: Vec<&Trial> = s
-            .trials
-            .iter()
-            .filter(|t| t.injection == Injection::LeaveOut(e))
-            .collect();
-        if ts.is_empty() {
-            continue;
-        }
-        let _ = write!(o, "{:<34}", e.name());
-        for c in &cols {
-            let all = ts.iter().filter(|t| label(t) == *c).count();
-            let conf = ts
+    table(
+        &mut o,
+        "confusion, leave-one-effect-out: handed to, confident/all (confident = posterior ≥ 0.95, no prior conflict, no physics flag, no generic alias)",
+        "left out (injected)",
+        Injection::LeaveOut,
+        &|here, c| {
+            let conf = here
                 .iter()
-                .filter(|t| label(t) == *c && t.verdict == Verdict::Attributed && t.confident)
+                .filter(|t| t.verdict == Verdict::Attributed && t.confident)
                 .count();
-            let cell = if all == 0 {
-                ".".to_string()
-            } else if t_attributed(c) {
-                format!("{conf}/{all}")
+            if t_attributed(c) {
+                format!("{conf}/{}", here.len())
             } else {
-                format!("{all}")
-            };
-            let _ = write!(o, " {cell:>11}");
-        }
-        let _ = writeln!(o);
-    }
+                format!("{}", here.len())
+            }
+        },
+    );
     o
 }
 
