@@ -8,12 +8,14 @@ fn main() {
         restitution: 0.6,
         friction: 0.45,
         rolling_friction: 0.18,
+        cohesion_scale: 1.0,
     };
     let mut steel = Material::new("steel", 7865.0, 2.0 * 7.9e10 * 1.3, 0.3);
     steel.defaults = PairCoefficients {
         restitution: 0.6,
         friction: 0.45,
         rolling_friction: 0.18,
+        cohesion_scale: 1.0,
     };
     let law = ContactLaw {
         rolling: RollingModel::ElasticPlastic(ElasticPlasticRolling {}),

@@ -32,6 +32,7 @@ pub fn material() -> Material {
         restitution: 0.6,
         friction: 0.45,
         rolling_friction: 0.18,
+        cohesion_scale: 1.0,
     };
     m
 }

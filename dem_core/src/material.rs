@@ -123,6 +123,20 @@ pub struct PairCoefficients {
     /// Rolling friction coefficient μ_r.
     #[serde(default)]
     pub rolling_friction: f64,
+    /// This pair's cohesion as a multiple of the contact law's (JKR surface energy, linear
+    /// cohesion energy density), as EDEM sets cohesion per pair; 0 turns it off for the pair.
+    /// A multiple rather than a value, so that coarse-graining and calibration scales reach
+    /// every pair alike.
+    #[serde(default = "unit", skip_serializing_if = "is_unit")]
+    pub cohesion_scale: f64,
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+fn is_unit(x: &f64) -> bool {
+    *x == 1.0
 }
 
 impl Default for PairCoefficients {
@@ -131,6 +145,7 @@ impl Default for PairCoefficients {
             restitution: 0.5,
             friction: 0.5,
             rolling_friction: 0.0,
+            cohesion_scale: 1.0,
         }
     }
 }
@@ -145,6 +160,13 @@ impl PairCoefficients {
         }
         if !(self.rolling_friction.is_finite() && self.rolling_friction >= 0.0) {
             return Err(("rolling_friction", self.rolling_friction, "must be >= 0"));
+        }
+        if !(self.cohesion_scale.is_finite() && self.cohesion_scale >= 0.0) {
+            return Err((
+                "cohesion_scale",
+                self.cohesion_scale,
+                "must be >= 0 (1 = the law's cohesion)",
+            ));
         }
         Ok(())
     }
@@ -195,6 +217,8 @@ pub struct PairParams {
     pub rolling_friction: f64,
     /// Smaller of the two yield strengths (hysteretic parts), Pa.
     pub yield_strength: f64,
+    /// Multiple of the law's cohesion acting on this pair ([`PairCoefficients::cohesion_scale`]).
+    pub cohesion_scale: f64,
 }
 
 impl PairParams {
@@ -218,6 +242,7 @@ impl PairParams {
             friction: c.friction,
             rolling_friction: c.rolling_friction,
             yield_strength: if ys.is_finite() { ys } else { 0.0 },
+            cohesion_scale: c.cohesion_scale,
         }
     }
 }
@@ -280,6 +305,7 @@ impl MaterialTable {
                         restitution: 0.5 * (x.restitution + y.restitution),
                         friction: 0.5 * (x.friction + y.friction),
                         rolling_friction: 0.5 * (x.rolling_friction + y.rolling_friction),
+                        cohesion_scale: 0.5 * (x.cohesion_scale + y.cohesion_scale),
                     }
                 });
                 pairs.push(PairParams::mix(ma, mb, c));

@@ -570,6 +570,7 @@ mod tests {
             restitution: 0.5,
             friction: 0.4,
             rolling_friction: 0.1,
+            cohesion_scale: 1.0,
         };
         let run = |d: Domain, ps: Vec<ParticleInit>| {
             let table = MaterialTable::new(vec![m.clone()], &[]).unwrap();

@@ -127,6 +127,7 @@ fn test1_elastic_normal_impact_of_two_spheres() {
             restitution: 1.0,
             friction: 0.35,
             rolling_friction: 0.0,
+            cohesion_scale: 1.0,
         };
         let table = MaterialTable::new(vec![m.clone()], &[]).unwrap();
         let r: f64 = 0.01;
@@ -213,6 +214,7 @@ fn test2_elastic_impact_on_rigid_plane() {
             restitution: 1.0,
             friction: 0.0,
             rolling_friction: 0.0,
+            cohesion_scale: 1.0,
         };
         let mut sim = sphere_on_wall(
             mat(name, e, nu, rho),
@@ -236,6 +238,7 @@ fn restitution_out(e_in: f64, clipped: bool) -> f64 {
         restitution: e_in,
         friction: 0.0,
         rolling_friction: 0.0,
+        cohesion_scale: 1.0,
     };
     let mut sim = sphere_on_wall(
         mat("al-oxide", e, nu, rho),
@@ -284,6 +287,7 @@ fn test4_oblique_impact_sliding_regime_matches_rigid_body_limits() {
         restitution: rest,
         friction: mu,
         rolling_friction: 0.0,
+        cohesion_scale: 1.0,
     };
     // θ_c = 32.5°: the sliding regime is above it.
     for theta_deg in [40.0f64, 50.0, 60.0, 70.0, 80.0] {
@@ -337,6 +341,7 @@ fn test7_opposite_spins_leave_tangential_state_unchanged() {
         restitution: 0.5,
         friction: 0.4,
         rolling_friction: 0.0,
+        cohesion_scale: 1.0,
     };
     let mass = rho * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     let (_, _, tc) = hertz(0.5 * mass, 0.5 * r, e / (2.0 * (1.0 - nu * nu)), 2.0 * v);

@@ -27,6 +27,7 @@ fn clay(restitution: f64) -> PairParams {
             restitution,
             friction: 0.388,
             rolling_friction: 0.192,
+            cohesion_scale: 1.0,
         },
     )
 }
@@ -41,6 +42,7 @@ fn loam() -> PairParams {
             restitution: 0.6,
             friction: 0.45,
             rolling_friction: 0.18,
+            cohesion_scale: 1.0,
         },
     )
 }
@@ -430,7 +432,7 @@ fn jkr_identities_of_the_reference() {
         -1.5 * fscale,
         1e-12
     ));
-    assert!(close(j.pull_out_force(R_EFF), -1.5 * fscale, 1e-15));
+    assert!(close(j.pull_out_force(R_EFF, &p), -1.5 * fscale, 1e-15));
     assert!(close(
         j.cutoff_overlap(R_EFF, &p),
         j.overlap_at_radius(ac, R_EFF, &p),
@@ -1145,4 +1147,87 @@ fn bond_oscillation_period_and_critical_time_step() {
         umax < 3.0 * v0 / omega,
         "stable at the critical step: {umax}"
     );
+}
+
+// ---------------------------------------------------------------- per-pair cohesion
+
+/// A pair's `cohesion_scale` multiplies the law's cohesion for that pair only: JKR's pull-off
+/// force and reach, and linear cohesion's force, follow it; 0 leaves the bare normal part.
+#[test]
+fn per_pair_cohesion_scale_multiplies_the_laws_cohesion() {
+    let lw = jkr_law(10.0);
+    let j = jkr(10.0);
+    let hertz_only = law(hertz(), TangentialModel::None, CohesionModel::None);
+    let mut scaled = loam();
+    for s in [0.0, 0.25, 1.0] {
+        scaled.cohesion_scale = s;
+        assert!(close(j.gamma(&scaled), 10.0 * s, 1e-15));
+        assert!(
+            close(
+                j.pull_out_force(R_EFF, &scaled),
+                s * j.pull_out_force(R_EFF, &loam()),
+                1e-15
+            ) || s == 0.0 && j.pull_out_force(R_EFF, &scaled) == 0.0
+        );
+        let d = 2e-6;
+        let mut h = ContactHistory::default();
+        let f = lw.evaluate(&kin(d, 0.0), &scaled, &mut h, 1e-6).normal;
+        let fh = hertz_only
+            .evaluate(&kin(d, 0.0), &scaled, &mut ContactHistory::default(), 1e-6)
+            .normal;
+        if s == 0.0 {
+            assert!(close(f, fh, 1e-12), "scale 0 is Hertz: {f} vs {fh}");
+            assert_eq!(lw.max_gap(&scaled, R_EFF), 0.0);
+        } else {
+            assert!(f < fh, "scale {s}: JKR attracts ({f} vs Hertz {fh})");
+            assert!(lw.max_gap(&scaled, R_EFF) > 0.0);
+        }
+    }
+    // Linear cohesion: half the scale, half the attraction.
+    let p = clay(0.467);
+    let lin = law(
+        hertz(),
+        TangentialModel::None,
+        CohesionModel::Linear(LinearCohesion {
+            energy_density: 20_965.7,
+            area: CohesionArea::V2,
+        }),
+    );
+    let mut half = p;
+    half.cohesion_scale = 0.5;
+    let d = 2e-5;
+    let pull = |q: &PairParams| {
+        hertz_only
+            .evaluate(&kin(d, 0.0), q, &mut ContactHistory::default(), 1e-6)
+            .normal
+            - lin
+                .evaluate(&kin(d, 0.0), q, &mut ContactHistory::default(), 1e-6)
+                .normal
+    };
+    assert!(close(pull(&half), 0.5 * pull(&p), 1e-12));
+}
+
+/// The pair table reads `cohesion_scale` (default 1, negative rejected with its name).
+#[test]
+fn pair_table_reads_cohesion_scale() {
+    let set = dem_core::soils::MaterialSet::builtin("sandy-loam").unwrap();
+    let t = set.table().unwrap();
+    let (soil, steel) = (t.id("soil").unwrap(), t.id("steel").unwrap());
+    assert_eq!(t.pair(soil, soil).cohesion_scale, 1.0);
+    let mut pairs = set.pairs.clone();
+    let e = pairs
+        .iter_mut()
+        .find(|e| {
+            e.materials.contains(&"steel".to_string()) && e.materials.contains(&"soil".to_string())
+        })
+        .unwrap();
+    e.coefficients.cohesion_scale = 0.0;
+    let t0 = dem_core::material::MaterialTable::new(set.materials.clone(), &pairs).unwrap();
+    assert_eq!(t0.pair(steel, soil).cohesion_scale, 0.0);
+    assert_eq!(t0.pair(soil, soil).cohesion_scale, 1.0);
+    pairs[0].coefficients.cohesion_scale = -1.0;
+    let err = dem_core::material::MaterialTable::new(set.materials.clone(), &pairs)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("cohesion_scale"), "{err}");
 }

@@ -25,6 +25,7 @@ fn soil(e: f64, rest: f64, mu: f64, mur: f64) -> Material {
         restitution: rest,
         friction: mu,
         rolling_friction: mur,
+        cohesion_scale: 1.0,
     };
     m
 }

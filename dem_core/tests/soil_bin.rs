@@ -11,6 +11,7 @@ fn a_layered_bin_reaches_its_target_density_at_rest_and_reloads_identically() {
         restitution: 0.6,
         friction: 0.45,
         rolling_friction: 0.18,
+        cohesion_scale: 1.0,
     };
     let mut sub = top.clone();
     sub.name = "subsoil".into();

@@ -36,7 +36,7 @@ impl CohesionModel {
             CohesionModel::None => normal.response(k, p, h),
             CohesionModel::Linear(c) => {
                 let mut n = normal.response(k, p, h);
-                c.apply(k, &mut n);
+                c.apply(k, p, &mut n);
                 n
             }
             CohesionModel::Jkr(j) => j.response(k, p, h),
@@ -45,10 +45,10 @@ impl CohesionModel {
 
     /// Potential energy of the cohesive force alone (J, ≤ 0) at overlap `delta`; JKR's energy
     /// includes its elastic part, see [`JkrCohesion::energy`].
-    pub fn energy(&self, delta: f64, r_eff: f64) -> f64 {
+    pub fn energy(&self, delta: f64, r_eff: f64, p: &PairParams) -> f64 {
         match self {
             CohesionModel::None | CohesionModel::Jkr(_) => 0.0,
-            CohesionModel::Linear(c) => c.energy(delta, r_eff),
+            CohesionModel::Linear(c) => p.cohesion_scale * c.energy(delta, r_eff),
         }
     }
 
@@ -125,12 +125,13 @@ pub struct LinearCohesion {
 }
 
 impl LinearCohesion {
-    /// Adds −k·A to the force and −k·dA/dδ to the tangent stiffness.
+    /// Adds −k·A (k scaled by the pair's cohesion scale) to the force and −k·dA/dδ to the tangent stiffness.
     #[inline(always)]
-    pub fn apply(&self, k: &ContactKinematics, n: &mut NormalResponse) {
+    pub fn apply(&self, k: &ContactKinematics, p: &PairParams, n: &mut NormalResponse) {
         if k.overlap > 0.0 {
-            n.force -= self.energy_density * self.area.area(k.overlap, k.r_eff);
-            n.stiffness -= self.energy_density * self.area.factor() * k.r_eff;
+            let density = self.energy_density * p.cohesion_scale;
+            n.force -= density * self.area.area(k.overlap, k.r_eff);
+            n.stiffness -= density * self.area.factor() * k.r_eff;
         }
     }
 

@@ -57,10 +57,16 @@ pub struct JkrCohesion {
 }
 
 impl JkrCohesion {
+    /// This pair's surface energy γ, J/m² (the law's, times the pair's cohesion scale).
+    #[inline(always)]
+    pub fn gamma(&self, p: &PairParams) -> f64 {
+        self.surface_energy * p.cohesion_scale
+    }
+
     /// Length scale u = (π γ R*²/E*)^{1/3} of the contact radius (0 without adhesion).
     #[inline(always)]
     fn scale(&self, r_eff: f64, p: &PairParams) -> f64 {
-        (PI * self.surface_energy * r_eff * r_eff / p.youngs_eff).cbrt()
+        (PI * self.gamma(p) * r_eff * r_eff / p.youngs_eff).cbrt()
     }
 
     /// Contact radius a (m) on the stable branch at overlap `delta` (≥ the cut-off).
@@ -70,7 +76,7 @@ impl JkrCohesion {
 
     #[inline(always)]
     fn radius_from(&self, delta: f64, r_eff: f64, p: &PairParams, guess: f64) -> f64 {
-        if self.surface_energy <= 0.0 {
+        if self.gamma(p) <= 0.0 {
             return (r_eff * delta.max(0.0)).sqrt();
         }
         let u = self.scale(r_eff, p);
@@ -79,13 +85,13 @@ impl JkrCohesion {
 
     /// F(a) (N, positive repulsive) on the JKR curve at contact radius `a`.
     pub fn force_at_radius(&self, a: f64, r_eff: f64, p: &PairParams) -> f64 {
-        -4.0 * (PI * self.surface_energy * p.youngs_eff).sqrt() * a.powf(1.5)
+        -4.0 * (PI * self.gamma(p) * p.youngs_eff).sqrt() * a.powf(1.5)
             + 4.0 * p.youngs_eff * a * a * a / (3.0 * r_eff)
     }
 
     /// δ(a) (m) on the JKR curve at contact radius `a`.
     pub fn overlap_at_radius(&self, a: f64, r_eff: f64, p: &PairParams) -> f64 {
-        a * a / r_eff - 2.0 * (PI * self.surface_energy * a / p.youngs_eff).sqrt()
+        a * a / r_eff - 2.0 * (PI * self.gamma(p) * a / p.youngs_eff).sqrt()
     }
 
     /// Documented cut-off radius a_c = [(9 π γ R*²/(2E*)) (3/4 − 1/√2)]^{1/3}.
@@ -96,7 +102,7 @@ impl JkrCohesion {
     /// Cut-off overlap δ_c = δ(a_c) ≤ 0: an established contact ends below it.
     #[inline(always)]
     pub fn cutoff_overlap(&self, r_eff: f64, p: &PairParams) -> f64 {
-        if self.surface_energy <= 0.0 {
+        if self.gamma(p) <= 0.0 {
             return 0.0;
         }
         let u = self.scale(r_eff, p);
@@ -104,8 +110,8 @@ impl JkrCohesion {
     }
 
     /// Documented pull-out force −(3/2) π γ R* (N), = F(a_c).
-    pub fn pull_out_force(&self, r_eff: f64) -> f64 {
-        -1.5 * PI * self.surface_energy * r_eff
+    pub fn pull_out_force(&self, r_eff: f64, p: &PairParams) -> f64 {
+        -1.5 * PI * self.gamma(p) * r_eff
     }
 
     /// Active while overlapping, and after a first touch (history steps > 0) down to δ_c.
@@ -131,13 +137,13 @@ impl JkrCohesion {
         let a = self.radius_from(k.overlap, r, p, h.normal[0]);
         h.normal[0] = a;
         let hertz = 4.0 * p.youngs_eff * a * a * a / (3.0 * r);
-        let (elastic, tangent) = if self.surface_energy > 0.0 {
-            let ps = (PI * self.surface_energy * p.youngs_eff).sqrt();
+        let (elastic, tangent) = if self.gamma(p) > 0.0 {
+            let ps = (PI * self.gamma(p) * p.youngs_eff).sqrt();
             let sa = a.sqrt();
             let f = hertz - 4.0 * ps * a * sa;
             // dF/dδ = (dF/da)/(dδ/da); dδ/da → 0 only at the end of the stable branch.
             let dfda = 4.0 * p.youngs_eff * a * a / r - 6.0 * ps * sa;
-            let ddda = 2.0 * a / r - (PI * self.surface_energy / (p.youngs_eff * a)).sqrt();
+            let ddda = 2.0 * a / r - (PI * self.gamma(p) / (p.youngs_eff * a)).sqrt();
             let s = if ddda > 1e-12 * a / r {
                 dfda / ddda
             } else {
@@ -152,9 +158,7 @@ impl JkrCohesion {
         let force = elastic - gamma * k.vn;
         let load = match self.friction_load {
             JkrFrictionLoad::Repulsive => hertz,
-            JkrFrictionLoad::PullOffOffset => {
-                (elastic + 3.0 * PI * self.surface_energy * r).max(0.0)
-            }
+            JkrFrictionLoad::PullOffOffset => (elastic + 3.0 * PI * self.gamma(p) * r).max(0.0),
         };
         NormalResponse {
             force,
@@ -172,12 +176,12 @@ impl JkrCohesion {
         if !self.is_active(overlap, h, p, r_eff) {
             return 0.0;
         }
-        if self.surface_energy <= 0.0 {
+        if self.gamma(p) <= 0.0 {
             return 8.0 / 15.0 * p.youngs_eff * r_eff.sqrt() * overlap.max(0.0).powf(2.5);
         }
         let u = self.scale(r_eff, p);
         let x = solve_stable(overlap * r_eff / (u * u), 0.0);
-        PI * self.surface_energy
+        PI * self.gamma(p)
             * u
             * u
             * (8.0 / 15.0 * x.powi(5) - 8.0 / 3.0 * x.powf(3.5) + 2.0 * x * x)

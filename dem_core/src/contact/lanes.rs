@@ -318,6 +318,7 @@ mod tests {
             restitution: 0.6,
             friction: 0.45,
             rolling_friction: 0.18,
+            cohesion_scale: 1.0,
         };
         let p = PairParams::mix(&m, &m, m.defaults);
         let unit = |rng: &mut rand_chacha::ChaCha8Rng| {

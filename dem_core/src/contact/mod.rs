@@ -348,7 +348,7 @@ impl ContactLaw {
     ) -> f64 {
         match &self.cohesion {
             CohesionModel::Jkr(j) => j.energy(overlap, r_eff, p, h),
-            c => self.normal.stored_energy(overlap, r_eff, p, h) + c.energy(overlap, r_eff),
+            c => self.normal.stored_energy(overlap, r_eff, p, h) + c.energy(overlap, r_eff, p),
         }
     }
 }
@@ -786,7 +786,7 @@ impl NormalSide for HystereticLinear {
         h: &mut ContactHistory,
     ) -> NormalResponse {
         let mut n = self.0.response(k, p, h);
-        self.1.apply(k, &mut n);
+        self.1.apply(k, p, &mut n);
         n
     }
 }
