@@ -352,6 +352,14 @@ impl MaterialTable {
         }
     }
 
+    /// Changes the cohesion scale of pair (a, b) (both orders); other coefficients stay.
+    pub fn set_pair_cohesion_scale(&mut self, a: u16, b: u16, scale: f64) {
+        let n = self.materials.len();
+        for (x, y) in [(a, b), (b, a)] {
+            self.pairs[x as usize * n + y as usize].cohesion_scale = scale;
+        }
+    }
+
     /// Fails if two rigid materials are in the table and could meet.
     pub fn check_not_both_rigid(&self, a: u16, b: u16) -> Result<(), MaterialError> {
         let (ma, mb) = (&self.materials[a as usize], &self.materials[b as usize]);

@@ -439,7 +439,13 @@ impl SoilBinSpec {
         bonds: &[(u64, u64)],
     ) -> SimulationBuilder {
         let steel = (materials.len() - 1) as u16;
-        let mut b = SimulationBuilder::new(materials.clone(), law, domain)
+        // Floor, sides and lid are a virtual box, not a tool: soil must not stick to them (a
+        // JKR soil pulled up by the lifting lid ends below its target density).
+        let mut table = materials.clone();
+        for m in 0..table.len() as u16 {
+            table.set_pair_cohesion_scale(m, steel, 0.0);
+        }
+        let mut b = SimulationBuilder::new(table, law, domain)
             .time_step(TimeStep::RayleighFraction(0.2))
             .wall(Wall::plane("floor", Vec3::zeros(), Vec3::z(), steel));
         if !self.periodic[0] {

@@ -36,8 +36,8 @@ pub struct CalibrateArgs {
     #[arg(long, value_enum, default_value_t = DesignKind::BoxBehnken)]
     design: DesignKind,
     /// A factor as NAME=LOW:HIGH (repeat). Names: friction, rolling_friction, restitution,
-    /// wall_friction (soil–steel μ), surface_energy (JKR, J/m²), cohesion_energy_density
-    /// (linear cohesion, J/m³).
+    /// wall_friction (soil–steel μ), wall_cohesion (soil–steel multiple of the law's
+    /// cohesion), surface_energy (JKR, J/m²), cohesion_energy_density (linear cohesion, J/m³).
     #[arg(long = "factor", value_parser = parse_factor)]
     factors: Vec<(String, f64, f64)>,
     /// Target angle of repose, degrees (the study measured 29.85°).
@@ -49,6 +49,23 @@ pub struct CalibrateArgs {
     /// Runs of an optimal design (default: model terms + 5).
     #[arg(long)]
     runs: Option<usize>,
+    /// The rig.
+    #[command(flatten)]
+    rig: RigArgs,
+    /// Random seed of the fills and of optimal designs.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output directory (default `out/calibrate-<soil>`).
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The cylinder-lift rig's size, shared by `twin calibrate` and `twin repose`.
+#[derive(Args, Debug, Clone)]
+pub struct RigArgs {
     /// Particles in the rig.
     #[arg(long, default_value_t = 700)]
     particles: usize,
@@ -61,15 +78,23 @@ pub struct CalibrateArgs {
     /// Lift speed, m/s.
     #[arg(long, default_value_t = 0.05)]
     lift_speed: f64,
-    /// Random seed of the fills and of optimal designs.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Output directory (default `out/calibrate-<soil>`).
-    #[arg(long, short)]
-    out: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(long)]
-    quiet: bool,
+}
+
+impl RigArgs {
+    fn rig(&self, seed: u64) -> CylinderLift {
+        CylinderLift {
+            cylinder_radius: self.tube_radius,
+            cylinder_height: 4.0 * self.tube_radius,
+            lift_speed: self.lift_speed,
+            particles: self.particles,
+            radius: dem_core::packing::RadiusDistribution::Scaled {
+                base: self.base_radius,
+                scale: [0.5, 1.5],
+            },
+            seed,
+            ..CylinderLift::default()
+        }
+    }
 }
 
 fn parse_factor(s: &str) -> Result<(String, f64, f64), String> {
@@ -104,6 +129,20 @@ fn apply(set: &mut MaterialSet, name: &str, value: f64) -> Result<()> {
             c.energy_density = value;
             return Ok(());
         }
+        ("wall_cohesion", _) => {
+            let mut found = false;
+            for e in set.pairs.iter_mut().filter(|e| {
+                let m = &e.materials;
+                (m[0] == "soil" && m[1] == "steel") || (m[0] == "steel" && m[1] == "soil")
+            }) {
+                e.coefficients.cohesion_scale = value;
+                found = true;
+            }
+            if !found {
+                bail!("material set '{}' has no soil–steel pair entry for wall_cohesion", set.name);
+            }
+            return Ok(());
+        }
         ("surface_energy", _) => bail!("factor surface_energy needs a JKR material set (sandy-loam); '{}' has none", set.name),
         ("cohesion_energy_density", _) => bail!("factor cohesion_energy_density needs a linear-cohesion material set (clay); '{}' has none", set.name),
         _ => {}
@@ -125,7 +164,7 @@ fn apply(set: &mut MaterialSet, name: &str, value: f64) -> Result<()> {
         "restitution" => pair("soil", "soil", &|c| c.restitution = value),
         "wall_friction" => pair("soil", "steel", &|c| c.friction = value),
         _ => bail!(
-            "unknown factor '{name}': use friction, rolling_friction, restitution, wall_friction, surface_energy (JKR) or cohesion_energy_density (linear cohesion)"
+            "unknown factor '{name}': use friction, rolling_friction, restitution, wall_friction, wall_cohesion (soil–steel multiple of the law's cohesion), surface_energy (JKR) or cohesion_energy_density (linear cohesion)"
         ),
     }
 }
@@ -187,23 +226,12 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(format!("calibrate-{}", a.soil)));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let rig = CylinderLift {
-        cylinder_radius: a.tube_radius,
-        cylinder_height: 4.0 * a.tube_radius,
-        lift_speed: a.lift_speed,
-        particles: a.particles,
-        radius: dem_core::packing::RadiusDistribution::Scaled {
-            base: a.base_radius,
-            scale: [0.5, 1.5],
-        },
-        seed: a.seed,
-        ..CylinderLift::default()
-    };
+    let rig = a.rig.rig(a.seed);
     let runs = design.natural_runs();
     tracing::info!(
         "{} runs of the cylinder-lift rig ({} particles each) over {k} factors",
         runs.len(),
-        a.particles
+        a.rig.particles
     );
     let bar = if a.quiet {
         ProgressBar::hidden()
@@ -432,7 +460,7 @@ fn report(
 ) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Angle-of-repose calibration: {}\n", a.soil);
-    let _ = writeln!(s, "Rig: hollow cylinder r = {} m lifted at {} m/s, {} particles (radius {} m × 0.5–1.5), angle measured in 8 azimuthal sectors (95th-percentile surface, flank fit over 20–80 % of the toe radius).", a.tube_radius, a.lift_speed, a.particles, a.base_radius);
+    let _ = writeln!(s, "Rig: hollow cylinder r = {} m lifted at {} m/s, {} particles (radius {} m × 0.5–1.5), angle measured in 8 azimuthal sectors (95th-percentile surface, flank fit over 20–80 % of the toe radius).", a.rig.tube_radius, a.rig.lift_speed, a.rig.particles, a.rig.base_radius);
     let _ = writeln!(s, "Design: {:?}, {} runs over {} factors; quadratic model; {:.0} s of rig time on this machine.\n", a.design, design.n_runs(), spec.len(), secs);
     let _ = writeln!(s, "## Runs\n");
     let _ = writeln!(
@@ -549,4 +577,168 @@ mod tests {
             .to_string()
             .contains("unknown factor"));
     }
+}
+
+/// Options of `twin repose`.
+#[derive(Args, Debug)]
+pub struct ReposeArgs {
+    /// Soil material set (sandy-loam or clay), at its shipped parameters unless `--set`.
+    #[arg(long, default_value = "sandy-loam")]
+    soil: String,
+    /// A parameter as NAME=VALUE (repeat), with the factor names of `twin calibrate`.
+    #[arg(long = "set", value_parser = parse_setting)]
+    settings: Vec<(String, f64)>,
+    /// Fills (seeds 1..=N), run in parallel; the angle is their mean.
+    #[arg(long, default_value_t = 4)]
+    seeds: u64,
+    /// The rig.
+    #[command(flatten)]
+    rig: RigArgs,
+    /// Measured angle to compare with, degrees (the study's sandy loam: 29.85°).
+    #[arg(long, default_value_t = 29.85)]
+    target: f64,
+    /// Output: text or one JSON object.
+    #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+    format: String,
+}
+
+fn parse_setting(s: &str) -> Result<(String, f64), String> {
+    let (name, v) = s
+        .split_once('=')
+        .ok_or_else(|| format!("setting '{s}' must look like NAME=VALUE, e.g. wall_cohesion=0"))?;
+    let v: f64 = v
+        .trim()
+        .parse()
+        .map_err(|_| format!("setting '{s}': '{v}' is not a number"))?;
+    if !v.is_finite() {
+        return Err(format!("setting '{s}': value must be finite"));
+    }
+    Ok((name.trim().to_string(), v))
+}
+
+/// Per-seed and pooled angles of `twin repose`.
+#[derive(Serialize)]
+struct ReposeReport {
+    soil: String,
+    settings: Vec<(String, f64)>,
+    particles: usize,
+    base_radius_m: f64,
+    tube_radius_m: f64,
+    seeds: Vec<SeedAngle>,
+    mean_deg: f64,
+    /// Standard deviation over seeds.
+    sd_deg: f64,
+    /// Standard error of the mean over seeds.
+    se_deg: f64,
+    target_deg: f64,
+    wall_s: f64,
+}
+
+#[derive(Serialize)]
+struct SeedAngle {
+    seed: u64,
+    angle_deg: f64,
+    sector_spread_deg: f64,
+    height_m: f64,
+    toe_radius_m: f64,
+}
+
+/// Entry point of `twin repose`: the angle-of-repose rig at fixed parameters over several
+/// fills, so that one parameter set's angle is known with its seed-to-seed uncertainty.
+pub fn repose(a: ReposeArgs) -> Result<()> {
+    if a.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let base = MaterialSet::builtin(&a.soil)?;
+    let names: Vec<(String, f64, f64)> = a
+        .settings
+        .iter()
+        .map(|(n, v)| (n.clone(), *v, *v))
+        .collect();
+    let values: Vec<f64> = a.settings.iter().map(|s| s.1).collect();
+    // Fail on a bad name before minutes of rig time.
+    run_setting_check(&base, &names, &values)?;
+    let t0 = std::time::Instant::now();
+    let runs: Vec<Result<LiftResult>> = (1..=a.seeds)
+        .into_par_iter()
+        .map(|seed| run_rig(&base, &names, &values, &a.rig.rig(seed)))
+        .collect();
+    let mut seeds = Vec::new();
+    for (seed, r) in (1..=a.seeds).zip(runs) {
+        let r = r.with_context(|| format!("rig run with seed {seed}"))?;
+        seeds.push(SeedAngle {
+            seed,
+            angle_deg: r.angle.angle_deg,
+            sector_spread_deg: r.angle.spread_deg,
+            height_m: r.angle.height_m,
+            toe_radius_m: r.angle.toe_radius_m,
+        });
+    }
+    let n = seeds.len() as f64;
+    let mean = seeds.iter().map(|s| s.angle_deg).sum::<f64>() / n;
+    let sd = if seeds.len() > 1 {
+        (seeds.iter().map(|s| (s.angle_deg - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        f64::NAN
+    };
+    let rep = ReposeReport {
+        soil: a.soil.clone(),
+        settings: a.settings.clone(),
+        particles: a.rig.particles,
+        base_radius_m: a.rig.base_radius,
+        tube_radius_m: a.rig.tube_radius,
+        seeds,
+        mean_deg: mean,
+        sd_deg: sd,
+        se_deg: sd / n.sqrt(),
+        target_deg: a.target,
+        wall_s: t0.elapsed().as_secs_f64(),
+    };
+    if a.format == "json" {
+        println!("{}", serde_json::to_string(&rep)?);
+        return Ok(());
+    }
+    println!(
+        "angle of repose, {} ({}), {} particles of {} m base radius, tube radius {} m:",
+        rep.soil,
+        if rep.settings.is_empty() {
+            "shipped parameters".to_string()
+        } else {
+            rep.settings
+                .iter()
+                .map(|(n, v)| format!("{n}={v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        },
+        rep.particles,
+        rep.base_radius_m,
+        rep.tube_radius_m
+    );
+    for s in &rep.seeds {
+        println!(
+            "  seed {}: {:.2}° (sectors ±{:.2}°), heap height {:.3} m, toe radius {:.3} m",
+            s.seed, s.angle_deg, s.sector_spread_deg, s.height_m, s.toe_radius_m
+        );
+    }
+    println!(
+        "  mean {:.2}° ± {:.2}° (SE over {} seeds; SD {:.2}°); measured {:.2}°: difference {:+.2}° ({} s)",
+        rep.mean_deg,
+        rep.se_deg,
+        rep.seeds.len(),
+        rep.sd_deg,
+        rep.target_deg,
+        rep.mean_deg - rep.target_deg,
+        rep.wall_s.round()
+    );
+    Ok(())
+}
+
+/// Applies the settings to a copy of the set, so a misspelt name fails at once.
+fn run_setting_check(base: &MaterialSet, spec: &[(String, f64, f64)], x: &[f64]) -> Result<()> {
+    let mut set = base.clone();
+    for ((n, _, _), v) in spec.iter().zip(x) {
+        apply(&mut set, n, *v)?;
+    }
+    set.table()?;
+    Ok(())
 }

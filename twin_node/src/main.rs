@@ -52,6 +52,8 @@ enum Command {
     Bin(bin_cmd::BinArgs),
     /// Calibrate soil contact parameters against a target angle of repose (response surface).
     Calibrate(calibrate::CalibrateArgs),
+    /// Angle of repose at fixed soil parameters over several fills (mean and its uncertainty).
+    Repose(calibrate::ReposeArgs),
     /// Sim-to-real gap diagnosis: where the twin disagrees with field data, and why.
     Gap(gap_cmd::GapArgs),
     /// Bag tools: info (topics, counts, time range) and recover (truncated/killed recordings).
@@ -85,6 +87,7 @@ fn main() -> Result<()> {
         Command::Sim(a) => scene_run::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Calibrate(a) => calibrate::run(a),
+        Command::Repose(a) => calibrate::repose(a),
         Command::Gap(a) => gap_cmd::run(a),
         Command::Bin(a) => bin_cmd::run(a),
         Command::Bag(a) => bag_cmd::run_bag(a),
