@@ -86,6 +86,130 @@ fn proof_suite_small_seeded() {
         .any(|c| c["case"].as_str().unwrap().starts_with("leave-out")));
 }
 
+/// The same seeded suite with and without a standstill and a tow row per campaign: the rows
+/// split rolling resistance from the load-cell offset, so more injected effects are named
+/// first, and the safeguards hold.
+#[test]
+fn proof_suite_aux_rows_name_more_effects_first() {
+    let run = |aux: bool| -> Value {
+        let mut args = vec![
+            "gap", "validate", "--trials", "12", "--seed", "7", "--format", "json",
+        ];
+        if aux {
+            args.push("--aux-rows");
+        }
+        let (ok, out, err) = twin(&args);
+        assert!(ok, "{err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    let (without, with) = (run(false), run(true));
+    let f = |s: &Value, k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{k} missing"));
+    assert_eq!(with["options"]["aux_rows"], true);
+    assert!(without["options"].get("aux_rows").is_none());
+    let (a, b) = (
+        f(&without, "single_named_first"),
+        f(&with, "single_named_first"),
+    );
+    assert!(b > a, "named first with aux rows {b} <= without {a}");
+    assert!(b >= 0.95, "named first with aux rows: {b}");
+    assert!(
+        f(&with, "single_distinguishable") > f(&without, "single_distinguishable"),
+        "distinguishable"
+    );
+    // The offset and rolling-resistance cases: every trial named first, and mostly
+    // confident (never without the rows: there the two are one constant column).
+    for e in ["rolling_resistance", "sensor_offset"] {
+        let c = with["cases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["case"] == e)
+            .unwrap();
+        assert_eq!(c["named_first"], c["trials"], "{e}: {c}");
+        let confident = |s: &Value| {
+            let ts: Vec<&Value> = s["trials"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|t| t["injection"]["effect"] == e && t["injection"]["kind"] == "single")
+                .collect();
+            ts.iter().filter(|t| t["confident"] == true).count() as f64 / ts.len() as f64
+        };
+        assert!(confident(&with) >= 0.75, "{e}: {}", confident(&with));
+        assert_eq!(confident(&without), 0.0, "{e}");
+    }
+    assert!(f(&with, "null_false_attribution") <= 0.2);
+    assert!(f(&with, "leave_out_confident_wrong") <= 0.1);
+    assert!(f(&with, "out_of_library_confident") <= 0.35);
+    assert!(f(&with, "out_of_library_unexplained") >= 0.8);
+}
+
+/// The clay file with a `kind` column and a standstill and a tow row: parsed, aligned as
+/// calibration rows, reported with what they measured; no NaN from the 0 N twin reading.
+#[test]
+fn diagnoses_the_clay_file_with_aux_rows() {
+    let dir = std::env::temp_dir().join(format!("gap-aux-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let clay = std::fs::read_to_string(workspace().join("data/field/clay_training.csv")).unwrap();
+    let mut text = String::new();
+    for line in clay.lines() {
+        if line.starts_with('#') {
+            text += line;
+        } else if line.starts_with("frequency_hz") {
+            text += &format!("{line},kind");
+        } else {
+            text += &format!("{line},");
+        }
+        text.push('\n');
+    }
+    text += "0,0,-30,,,standstill\n0,2,4930,,,tow\n";
+    let csv = dir.join("clay_aux.csv");
+    std::fs::write(&csv, text).unwrap();
+    let out_dir = dir.join("report");
+    let (ok, out, err) = twin(&[
+        "gap",
+        csv.to_str().unwrap(),
+        "--format",
+        "json",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let r: Value = serde_json::from_str(&out).unwrap();
+    let d = &r["diagnosis"];
+    let pts = d["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 11);
+    assert_eq!(pts.iter().filter(|p| p.get("kind").is_none()).count(), 9);
+    assert_eq!(pts[10]["kind"], "tow");
+    assert_eq!(pts[10]["twin_n"].as_f64(), Some(0.0));
+    // Calibration in every fold: the same six folds, none holding an auxiliary row.
+    let folds = d["folds"].as_array().unwrap();
+    assert_eq!(folds.len(), 6);
+    for f in folds {
+        for i in f["held"].as_array().unwrap() {
+            assert!(i.as_u64().unwrap() < 9, "auxiliary row held out: {f}");
+        }
+    }
+    assert_eq!(d["breakdown"]["by_speed"].as_array().unwrap().len(), 3);
+    let aux = &d["identifiability"]["auxiliary"];
+    assert_eq!(aux["standstill_rows"], 1);
+    assert!((aux["rolling_n"]["mean"].as_f64().unwrap() - 4960.0).abs() < 1e-6);
+    let md = std::fs::read_to_string(out_dir.join("clay_aux.md")).unwrap();
+    assert!(
+        md.contains("9 operating points and 2 auxiliary rows"),
+        "{md}"
+    );
+    assert!(md.contains("| 11 | tow | 0 | 2 | +4930 | 0 |"), "{md}");
+    assert!(
+        md.contains("- Auxiliary rows: 1 standstill row(s) read -30 N"),
+        "{md}"
+    );
+    assert!(!md.contains("NaN") && !md.contains("inf "), "{md}");
+    // The offset is measured: no recommendation to take a zero reading at standstill.
+    assert!(!md.contains("a zero reading at standstill"), "{md}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn diagnoses_the_clay_file() {
     let dir = std::env::temp_dir().join(format!("gap-test-{}", std::process::id()));
@@ -150,6 +274,16 @@ fn bad_field_input_fails_cleanly() {
             "unknown_point.csv",
             "frequency_hz,speed_kmh,draught_n\n7,3,16000\n5,1,16000\n",
             "no twin run",
+        ),
+        (
+            "bad_kind.csv",
+            "frequency_hz,speed_kmh,draught_n,kind\n5,1,16000,\n0,0,10,parked\n",
+            "row 2: kind 'parked' is not one of dig, standstill, tow",
+        ),
+        (
+            "moving_standstill.csv",
+            "frequency_hz,speed_kmh,draught_n,kind\n0,1,10,standstill\n",
+            "standstill row needs speed 0",
         ),
     ];
     for (name, text, needle) in cases {

@@ -35,7 +35,8 @@ pub enum GapSub {
 /// Arguments of the diagnosis proper.
 #[derive(clap::Args, Debug)]
 pub struct DiagnoseArgs {
-    /// Field CSV (frequency_hz, speed_kmh, draught_n[, drawbar_kw]).
+    /// Field CSV (frequency_hz, speed_kmh, draught_n[, drawbar_kw][, kind]; kind = dig
+    /// (default), standstill or tow).
     pub field: Option<PathBuf>,
     /// Twin run cache to diagnose against.
     #[arg(long, default_value = "data/gap/twin.json")]
@@ -98,6 +99,10 @@ pub struct ValidateArgs {
     /// Output: text, confusion (text plus confusion tables) or json (with every trial).
     #[arg(long, default_value = "text")]
     pub format: String,
+    /// Give every synthetic campaign a standstill row and a tow row at 2 km/h (shovel
+    /// lifted), as field CSVs can with the `kind` column.
+    #[arg(long)]
+    pub aux_rows: bool,
 }
 
 /// Seed offset and base radius of the truth set: another packing and a 10 % larger grain,
@@ -123,8 +128,10 @@ struct SetPlan {
 }
 
 fn sweep(a: SweepArgs) -> Result<()> {
+    // Standstill and tow rows need no DEM run: the shovel is lifted.
     let pts: Vec<(f64, f64)> = field::read_field(&a.field)?
         .iter()
+        .filter(|p| !p.kind.is_aux())
         .map(|p| (p.frequency_hz, p.speed_kmh))
         .collect();
     let amp = a.plant.amplitude.unwrap_or(CALIBRATED_AMPLITUDE_M);

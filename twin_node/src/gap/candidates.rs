@@ -4,6 +4,7 @@
 //! the plant); the diagnosis iterates over [`Effect::ALL`].
 
 use super::emulator::{Emulator, Magnitudes};
+use super::field::PointKind;
 use dem_core::plant::effects::{
     DepthOffset, Effects, FrictionReduction, MeasurementEffects, RollingResistance, SoilInertia,
     SoilStrength,
@@ -157,6 +158,42 @@ impl Effect {
         }
     }
 
+    /// The column at an auxiliary row, exact (no DEM: the shovel is lifted). The reading is
+    /// gain × hitch force + offset with hitch force 0 at standstill and ρW on tow, so: offset
+    /// 1 at both; rolling resistance W on tow; gain the baseline hitch force, 0 at both (the
+    /// twin as is has no rolling resistance); soil, inertia and lag effects 0.
+    pub fn aux_column(self, kind: PointKind) -> f64 {
+        match (self, kind) {
+            (Effect::SensorOffset, PointKind::Standstill | PointKind::Tow) => 1.0,
+            (Effect::RollingResistance, PointKind::Tow) => super::emulator::WHEEL_LOAD_N,
+            _ => 0.0,
+        }
+    }
+
+    /// The column at an observation: the emulator's at a digging point `i`, the exact
+    /// [`Effect::aux_column`] at a standstill or tow row (`i` unused).
+    pub fn column_at(self, em: &Emulator, kind: PointKind, i: usize) -> f64 {
+        if kind.is_aux() {
+            self.aux_column(kind)
+        } else {
+            self.column(em, i)
+        }
+    }
+
+    /// As [`Effect::isolating_experiment`], but aware of the auxiliary rows the data hold:
+    /// an experiment already in the data is not recommended again as if it were missing.
+    pub fn isolating_experiment_given(self, aux: AuxRows) -> String {
+        match self {
+            Effect::RollingResistance if aux.tow => {
+                "more tow rows with the shovel lifted (the data's tow rows already measure rolling resistance; repeats narrow it)".into()
+            }
+            Effect::SensorOffset if aux.standstill => {
+                "more zero readings at standstill (the data's standstill rows already measure the offset; repeats narrow it)".into()
+            }
+            _ => self.isolating_experiment().into(),
+        }
+    }
+
     /// Sets this effect's magnitude.
     pub fn set(self, m: &mut Magnitudes, value: f64) {
         match self {
@@ -260,6 +297,17 @@ impl Generic {
         }
     }
 
+    /// The column at an observation: 0 at standstill and tow rows, because both classes are
+    /// forces *while digging* (a constant soil or body force that also acts with the shovel
+    /// lifted is what rolling resistance and the offset already describe).
+    pub fn column_at(self, em: &Emulator, kind: PointKind, i: usize) -> f64 {
+        if kind.is_aux() {
+            0.0
+        } else {
+            self.column(em, i)
+        }
+    }
+
     /// "a constant force of +2000 N" / "a scale of ×1.050 on the twin's draught".
     pub fn describe(self, v: f64) -> String {
         match self {
@@ -274,6 +322,51 @@ impl Generic {
             Generic::Constant => "any constant effect",
             Generic::Scale => "any effect proportional to the twin's draught",
         }
+    }
+}
+
+/// Which auxiliary rows (standstill, tow) the field data hold: they decide which separating
+/// experiments are already done.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct AuxRows {
+    /// At least one standstill row.
+    pub standstill: bool,
+    /// At least one tow row.
+    pub tow: bool,
+}
+
+impl AuxRows {
+    /// Neither kind.
+    pub fn none(self) -> bool {
+        !self.standstill && !self.tow
+    }
+}
+
+/// As [`separating_experiment`], but aware of the auxiliary rows the data hold (without any,
+/// exactly [`separating_experiment`]).
+pub fn separating_experiment_given(a: Effect, b: Effect, aux: AuxRows) -> String {
+    use Effect::*;
+    let (a, b) = if a <= b { (a, b) } else { (b, a) };
+    match (a, b, aux.standstill, aux.tow) {
+        (_, _, false, false) => separating_experiment(a, b).into(),
+        (RollingResistance, SensorOffset, false, true) => {
+            "a zero reading at standstill (offset): the data's tow rows read rolling resistance plus the offset, so alone they cannot split the two".into()
+        }
+        (RollingResistance, SensorOffset, true, false) => {
+            "tow with the shovel lifted (rolling resistance alone); the data's standstill rows already fix the offset".into()
+        }
+        (RollingResistance, SensorOffset, true, true) => {
+            "more standstill and tow rows (the data's rows separate them in principle; repeats narrow the estimates)".into()
+        }
+        (RollingResistance, _, _, true) | (_, RollingResistance, _, true) => format!(
+            "{} (the data's tow rows already measure rolling resistance; repeats narrow it)",
+            separating_experiment(a, b)
+        ),
+        (SensorOffset, _, true, _) | (_, SensorOffset, true, _) => format!(
+            "{} (the data's standstill rows already measure the offset; repeats narrow it)",
+            separating_experiment(a, b)
+        ),
+        _ => separating_experiment(a, b).into(),
     }
 }
 
@@ -334,6 +427,59 @@ mod tests {
         assert!(
             separating_experiment(Effect::SensorOffset, Effect::RollingResistance)
                 .contains("lifted")
+        );
+    }
+
+    #[test]
+    fn auxiliary_columns_and_experiments() {
+        use PointKind::*;
+        let em = Emulator::from_cache(&super::super::emulator::tests::synthetic_cache(
+            "twin", 1, 0.0,
+        ))
+        .unwrap();
+        let w = super::super::emulator::WHEEL_LOAD_N;
+        for e in Effect::ALL {
+            let (s, t) = (e.column_at(&em, Standstill, 0), e.column_at(&em, Tow, 0));
+            let want = match e {
+                Effect::SensorOffset => (1.0, 1.0),
+                Effect::RollingResistance => (0.0, w),
+                _ => (0.0, 0.0),
+            };
+            assert_eq!((s, t), want, "{e:?}");
+            assert_eq!(e.column_at(&em, Dig, 3), e.column(&em, 3));
+        }
+        for g in Generic::ALL {
+            assert_eq!(g.column_at(&em, Standstill, 0), 0.0);
+            assert_eq!(g.column_at(&em, Tow, 0), 0.0);
+            assert_eq!(g.column_at(&em, Dig, 2), g.column(&em, 2));
+        }
+        let (rr, off) = (Effect::RollingResistance, Effect::SensorOffset);
+        let none = AuxRows::default();
+        assert_eq!(
+            separating_experiment_given(rr, off, none),
+            separating_experiment(rr, off)
+        );
+        let tow_only = AuxRows {
+            standstill: false,
+            tow: true,
+        };
+        let s = separating_experiment_given(off, rr, tow_only);
+        assert!(s.starts_with("a zero reading at standstill"), "{s}");
+        let still_only = AuxRows {
+            standstill: true,
+            tow: false,
+        };
+        let s = separating_experiment_given(rr, off, still_only);
+        assert!(
+            s.starts_with("tow with the shovel lifted") && s.contains("already fix the offset"),
+            "{s}"
+        );
+        assert!(!off
+            .isolating_experiment_given(still_only)
+            .starts_with("a zero reading"));
+        assert_eq!(
+            rr.isolating_experiment_given(still_only),
+            rr.isolating_experiment()
         );
     }
 }

@@ -12,6 +12,11 @@
 //!    ΔBIC > 2 and leaves no significant lack of fit (χ² below its 99 % quantile). The best
 //!    admissible single wins; a pair only with strong evidence (Bayes factor > 20 over it).
 //!    No significant gap → "none"; a gap no admissible model explains → "unexplained".
+//!    Auxiliary rows (standstill, tow: [`PointKind`]) are calibration data in every fold,
+//!    never held out; when they show a gap themselves, a model holding an effect they
+//!    measure (offset, rolling resistance) may instead pass the held-out test by predicting
+//!    the held-out digging points within the noise ([`heldout_within_noise`]): the gap it
+//!    explains can sit in the auxiliary rows alone, where no held-out reduction exists.
 //! 4. **Confidence**: every model's evidence (the GLS likelihood integrated over the prior
 //!    range of its magnitudes) gives posterior probabilities; the equally-good group is the
 //!    rest of the 95 % credible set, and an attribution is *confident* only with posterior
@@ -29,9 +34,9 @@
 //!    identifiable against unmodelled effects of that class: reported, never confident.
 //! 7. **Shrinkage**: held-out gap before and after the chosen model, fold SEs.
 
-use super::candidates::{separating_experiment, Effect, Generic};
+use super::candidates::{separating_experiment_given, AuxRows, Effect, Generic};
 use super::emulator::{Emulator, Magnitudes};
-use super::field::{levels, FieldPoint};
+use super::field::{levels, FieldPoint, PointKind};
 use super::linalg::{bounded_lsq, chi2_quantile, log_evidence, t975};
 use super::{GapError, Result};
 use serde::Serialize;
@@ -48,6 +53,11 @@ pub const CONFIDENT: f64 = 0.95;
 pub const STRONG_LOG_BF: f64 = 3.0;
 /// PLC draught resolution, N.
 const QUANTUM_N: f64 = 10.0;
+/// Noise of an auxiliary (standstill or tow) reading, 1 SD, N, on top of the PLC
+/// quantisation: the shovel is lifted, so there is no soil variability and no twin packing
+/// spread, only the load cell. 50 N ≈ 0.1 % of a 50 kN strain-gauge cell's full scale, a
+/// typical zero-repeatability class (an assumption, not a datasheet figure of this machine).
+pub const AUX_SENSOR_SD_N: f64 = 50.0;
 
 /// Held-out blocks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -117,9 +127,37 @@ pub struct Obs {
     pub common_n: f64,
     /// Field − twin, N.
     pub residual_n: f64,
-    /// Index into the emulator.
+    /// Index into the emulator (meaningless at an auxiliary row: [`AUX_ROW`]).
     #[serde(skip)]
     pub em: usize,
+    /// Digging point or auxiliary row (standstill, tow).
+    #[serde(skip_serializing_if = "PointKind::is_dig")]
+    pub kind: PointKind,
+}
+
+/// Emulator index of an auxiliary row: it has no twin operating point (any use of it as an
+/// index is a bug and fails loudly).
+pub const AUX_ROW: usize = usize::MAX;
+
+impl Obs {
+    /// The effect's residual column here (the emulator's at a digging point, the exact one at
+    /// an auxiliary row).
+    pub fn column(&self, em: &Emulator, e: Effect) -> f64 {
+        e.column_at(em, self.kind, self.em)
+    }
+
+    /// The generic signature's column here (0 at auxiliary rows).
+    pub fn generic_column(&self, em: &Emulator, g: Generic) -> f64 {
+        g.column_at(em, self.kind, self.em)
+    }
+}
+
+/// Which auxiliary rows the observations hold.
+pub fn aux_rows(obs: &[Obs]) -> AuxRows {
+    AuxRows {
+        standstill: obs.iter().any(|o| o.kind == PointKind::Standstill),
+        tow: obs.iter().any(|o| o.kind == PointKind::Tow),
+    }
 }
 
 /// Aligns field points with the twin's.
@@ -132,6 +170,23 @@ pub fn align(field: &[FieldPoint], em: &Emulator, noise_frac: f64) -> Result<Vec
     field
         .iter()
         .map(|p| {
+            if p.kind.is_aux() {
+                // Exact: the twin reads 0 N with the shovel lifted, with no packing spread.
+                let sigma = (AUX_SENSOR_SD_N.powi(2) + QUANTUM_N.powi(2) / 12.0).sqrt();
+                return Ok(Obs {
+                    frequency_hz: p.frequency_hz,
+                    speed_kmh: p.speed_kmh,
+                    order: p.order,
+                    field_n: p.draught_n,
+                    twin_n: 0.0,
+                    twin_se_n: 0.0,
+                    sigma_n: sigma,
+                    common_n: 0.0,
+                    residual_n: p.draught_n,
+                    em: AUX_ROW,
+                    kind: p.kind,
+                });
+            }
             let i = em.index(p.frequency_hz, p.speed_kmh).ok_or_else(|| {
                 GapError::Cache(format!(
                     "no twin run at {} Hz, {} km/h (set '{}'); run `twin gap sweep --field <this file>`",
@@ -152,6 +207,7 @@ pub fn align(field: &[FieldPoint], em: &Emulator, noise_frac: f64) -> Result<Vec
                 common_n: common,
                 residual_n: p.draught_n - twin,
                 em: i,
+                kind: PointKind::Dig,
             })
         })
         .collect()
@@ -169,9 +225,11 @@ pub struct Fold {
 }
 
 /// The folds of a holdout scheme; needs two levels or more and at least three calibration
-/// points in every fold.
+/// points in every fold. Only digging points are held out or counted: auxiliary rows are
+/// calibration data in every fold (they are not operating points of any level).
 pub fn folds(obs: &[Obs], h: Holdout) -> Result<Vec<Fold>> {
     let mut out = Vec::new();
+    let dig: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].kind.is_aux()).collect();
     let schemes: &[Holdout] = match h {
         Holdout::Both => &[Holdout::Frequency, Holdout::Speed],
         Holdout::Frequency => &[Holdout::Frequency],
@@ -185,7 +243,7 @@ pub fn folds(obs: &[Obs], h: Holdout) -> Result<Vec<Fold>> {
                 o.speed_kmh
             }
         };
-        let lv = levels(obs.iter().map(key));
+        let lv = levels(dig.iter().map(|&i| key(&obs[i])));
         let (what, unit) = if s == Holdout::Frequency {
             ("frequency", "Hz")
         } else {
@@ -198,13 +256,15 @@ pub fn folds(obs: &[Obs], h: Holdout) -> Result<Vec<Fold>> {
             )));
         }
         for l in lv {
-            let held: Vec<usize> = (0..obs.len())
+            let held: Vec<usize> = dig
+                .iter()
+                .copied()
                 .filter(|&i| (key(&obs[i]) - l).abs() < 1e-6)
                 .collect();
-            if obs.len() - held.len() < 3 {
+            if dig.len() - held.len() < 3 {
                 return Err(GapError::Design(format!(
                     "holding out {what} {l} {unit} leaves {} calibration points (3 needed)",
-                    obs.len() - held.len()
+                    dig.len() - held.len()
                 )));
             }
             out.push(Fold {
@@ -275,7 +335,7 @@ pub fn whiten(obs: &[Obs], idx: &[usize], vecs: &[Vec<f64>]) -> Vec<Vec<f64>> {
 fn columns(em: &Emulator, obs: &[Obs], effects: &[Effect], idx: &[usize]) -> Vec<Vec<f64>> {
     effects
         .iter()
-        .map(|e| idx.iter().map(|&i| e.column(em, obs[i].em)).collect())
+        .map(|e| idx.iter().map(|&i| obs[i].column(em, *e)).collect())
         .collect()
 }
 
@@ -334,7 +394,7 @@ pub fn score_model(
             let p: f64 = effects
                 .iter()
                 .zip(&fit.theta)
-                .map(|(e, t)| e.column(em, obs[i].em) * t)
+                .map(|(e, t)| obs[i].column(em, *e) * t)
                 .sum();
             let e = obs[i].residual_n - p;
             s += e * e;
@@ -363,6 +423,57 @@ pub fn score_model(
         fold_theta,
         admissible: false,
     }
+}
+
+/// Whether the auxiliary rows alone show a gap: the twin as is (0 N) misfits them, χ² above
+/// its 99 % quantile (their noise is independent between rows). Always false without them.
+pub fn aux_gap_significant(obs: &[Obs]) -> bool {
+    let aux: Vec<&Obs> = obs.iter().filter(|o| o.kind.is_aux()).collect();
+    if aux.is_empty() {
+        return false;
+    }
+    let c: f64 = aux.iter().map(|o| (o.residual_n / o.sigma_n).powi(2)).sum();
+    c > chi2_quantile(aux.len() as f64, 0.99)
+}
+
+/// Whether a model holds an effect whose column is non-zero at an auxiliary row of `obs`
+/// (the offset at standstill or tow, rolling resistance on tow): an effect those rows
+/// measure directly. Always false without auxiliary rows.
+pub fn aux_measured(obs: &[Obs], em: &Emulator, effects: &[Effect]) -> bool {
+    obs.iter()
+        .filter(|o| o.kind.is_aux())
+        .any(|o| effects.iter().any(|&e| o.column(em, e) != 0.0))
+}
+
+/// The held-out test for a model whose magnitudes the auxiliary rows fix: its held-out
+/// predictions at the digging points stay within the noise, i.e. the GLS χ² of the held-out
+/// errors (whitened per fold, summed over each scheme's folds, averaged over the schemes)
+/// is below the 99 % quantile for the digging points. Why not the RMSE cut: once a
+/// standstill row fixes an offset, the digging points may hold a smaller gap than the
+/// offset (a twin error of the other sign, within its packing uncertainty), so removing the
+/// offset raises their unweighted RMSE although every row is fitted within the noise.
+pub fn heldout_within_noise(obs: &[Obs], folds: &[Fold], m: &ModelScore) -> bool {
+    let mut per: Vec<(Holdout, f64)> = Vec::new();
+    for (fi, f) in folds.iter().enumerate() {
+        let err: Vec<f64> = m
+            .heldout
+            .iter()
+            .filter(|h| h.0 == fi)
+            .map(|h| obs[h.1].residual_n - h.2)
+            .collect();
+        let z = whiten(obs, &f.held, std::slice::from_ref(&err));
+        let c: f64 = z[0].iter().map(|x| x * x).sum();
+        match per.iter_mut().find(|p| p.0 == f.scheme) {
+            Some(p) => p.1 += c,
+            None => per.push((f.scheme, c)),
+        }
+    }
+    if per.is_empty() {
+        return false;
+    }
+    let n_dig = obs.iter().filter(|o| !o.kind.is_aux()).count() as f64;
+    let mean = per.iter().map(|p| p.1).sum::<f64>() / per.len() as f64;
+    mean <= chi2_quantile(n_dig, 0.99)
 }
 
 /// Mean with a 95 % interval.
@@ -433,8 +544,23 @@ fn level_gaps(obs: &[Obs], key: impl Fn(&Obs) -> f64) -> Vec<LevelGap> {
         .collect()
 }
 
-/// Where the gap lies.
-pub fn breakdown(obs: &[Obs], field: &[FieldPoint]) -> Breakdown {
+/// Where the gap lies: over the digging points (auxiliary rows are calibration readings with
+/// no twin draught to be relative to, and belong to no frequency or speed level); only the
+/// significance χ² takes every row, since the twin as is must fit them too.
+pub fn breakdown(obs_all: &[Obs], field: &[FieldPoint]) -> Breakdown {
+    let all: Vec<usize> = (0..obs_all.len()).collect();
+    let r_all: Vec<f64> = obs_all.iter().map(|o| o.residual_n).collect();
+    let chi2_null: f64 = whiten(obs_all, &all, std::slice::from_ref(&r_all))[0]
+        .iter()
+        .map(|z| z * z)
+        .sum();
+    let lim = chi2_quantile(obs_all.len() as f64, 0.99);
+    let obs: Vec<Obs> = obs_all
+        .iter()
+        .filter(|o| !o.kind.is_aux())
+        .cloned()
+        .collect();
+    let obs = &obs[..];
     let n = obs.len() as f64;
     let r: Vec<f64> = obs.iter().map(|o| o.residual_n).collect();
     let m = r.iter().sum::<f64>() / n;
@@ -444,12 +570,6 @@ pub fn breakdown(obs: &[Obs], field: &[FieldPoint]) -> Breakdown {
         f64::NAN
     };
     let h = t975(obs.len().saturating_sub(1)) * sd / n.sqrt();
-    let all: Vec<usize> = (0..obs.len()).collect();
-    let chi2_null: f64 = whiten(obs, &all, std::slice::from_ref(&r))[0]
-        .iter()
-        .map(|z| z * z)
-        .sum();
-    let lim = chi2_quantile(n, 0.99);
     // Drift: least-squares slope of the relative residual on run order.
     let x: Vec<f64> = obs.iter().map(|o| o.order as f64).collect();
     let y: Vec<f64> = obs
@@ -480,6 +600,7 @@ pub fn breakdown(obs: &[Obs], field: &[FieldPoint]) -> Breakdown {
     let ts = t975(obs.len().saturating_sub(2));
     let power = field
         .iter()
+        .filter(|p| !p.kind.is_aux())
         .filter_map(|p| {
             p.drawbar_kw
                 .map(|kw| ((kw - p.draught_n * p.speed_kmh / 3600.0) / kw).abs())
@@ -564,6 +685,115 @@ pub struct Identifiability {
     /// Weighted cosine of every visible effect's column with each generic nuisance signature
     /// (a constant force, a scale of the twin's draught) on the design.
     pub generic_cosines: Vec<GenericCosine>,
+    /// What the standstill and tow rows measured directly (absent without such rows).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub auxiliary: Option<AuxFindings>,
+}
+
+/// What the auxiliary rows measured on their own, straight from the readings (no fit, no
+/// emulator): the standstill mean is the load-cell offset, the tow mean less it the rolling
+/// resistance (through the load-cell gain, within a few % of it).
+#[derive(Clone, Debug, Serialize)]
+pub struct AuxFindings {
+    /// Which kinds are present.
+    pub rows: AuxRows,
+    /// Standstill rows.
+    pub standstill_rows: usize,
+    /// Tow rows.
+    pub tow_rows: usize,
+    /// Mean standstill reading = the load-cell offset, N, 95 % interval.
+    pub offset_n: Option<Interval>,
+    /// Mean tow reading = rolling resistance + offset, N, 95 % interval.
+    pub tow_reading_n: Option<Interval>,
+    /// Tow less standstill = rolling resistance ρW, N, 95 % interval (both kinds needed).
+    pub rolling_n: Option<Interval>,
+    /// The same in plain words (what the rows established, what is still missing).
+    pub sentences: Vec<String>,
+}
+
+/// Mean of the readings of one auxiliary kind with its 95 % interval (σ known per row).
+fn aux_mean(obs: &[Obs], kind: PointKind) -> Option<(Interval, f64, usize)> {
+    let g: Vec<&Obs> = obs.iter().filter(|o| o.kind == kind).collect();
+    if g.is_empty() {
+        return None;
+    }
+    let n = g.len() as f64;
+    let m = g.iter().map(|o| o.residual_n).sum::<f64>() / n;
+    let se = g.iter().map(|o| o.sigma_n.powi(2)).sum::<f64>().sqrt() / n;
+    Some((
+        Interval {
+            mean: m,
+            lo: m - 1.96 * se,
+            hi: m + 1.96 * se,
+        },
+        se,
+        g.len(),
+    ))
+}
+
+/// The auxiliary findings of the observations (None without standstill or tow rows).
+pub fn aux_findings(obs: &[Obs]) -> Option<AuxFindings> {
+    let rows = aux_rows(obs);
+    if rows.none() {
+        return None;
+    }
+    let still = aux_mean(obs, PointKind::Standstill);
+    let tow = aux_mean(obs, PointKind::Tow);
+    let ci = |i: &Interval| format!("95 % CI {:+.0} … {:+.0} N", i.lo, i.hi);
+    let excludes_zero = |i: &Interval| i.lo > 0.0 || i.hi < 0.0;
+    let mut sentences = Vec::new();
+    let rolling = match (&still, &tow) {
+        (Some((s, ss, _)), Some((t, st, _))) => {
+            let m = t.mean - s.mean;
+            let se = (ss * ss + st * st).sqrt();
+            Some(Interval {
+                mean: m,
+                lo: m - 1.96 * se,
+                hi: m + 1.96 * se,
+            })
+        }
+        _ => None,
+    };
+    if let Some((s, _, k)) = &still {
+        sentences.push(format!(
+            "{k} standstill row(s) read {:+.0} N ({}) with no force on the hitch: {}; this separates the load-cell offset from rolling resistance and from any constant force while digging",
+            s.mean,
+            ci(s),
+            if excludes_zero(s) {
+                format!("a load-cell offset of {:+.0} N", s.mean)
+            } else {
+                "no load-cell offset beyond the sensor noise".to_string()
+            }
+        ));
+    }
+    if let Some((t, _, k)) = &tow {
+        match &rolling {
+            Some(r) => sentences.push(format!(
+                "{k} tow row(s) with the shovel lifted read {:+.0} N; less the standstill offset, rolling resistance is {:+.0} N ({}, ρ = {:.3}){}; this separates rolling resistance from any constant force while digging",
+                t.mean,
+                r.mean,
+                ci(r),
+                r.mean / super::emulator::WHEEL_LOAD_N,
+                if excludes_zero(r) { "" } else { ", none beyond the sensor noise" }
+            )),
+            None => sentences.push(format!(
+                "{k} tow row(s) with the shovel lifted read {:+.0} N ({}): rolling resistance plus the load-cell offset; without a standstill row the two cannot be split (add a row of kind `standstill`: machine at rest, shovel lifted)",
+                t.mean,
+                ci(t)
+            )),
+        }
+    } else {
+        sentences.push("no tow row: rolling resistance cannot be told from a constant force while digging (add a row of kind `tow`: shovel lifted, driven)".to_string());
+    }
+    Some(AuxFindings {
+        rows,
+        standstill_rows: still.as_ref().map_or(0, |s| s.2),
+        tow_rows: tow.as_ref().map_or(0, |t| t.2),
+        offset_n: still.map(|s| s.0),
+        tow_reading_n: tow.map(|t| t.0),
+        rolling_n: rolling,
+        sentences,
+    })
 }
 
 /// Cosine of an effect's column with a generic signature on the design.
@@ -599,10 +829,10 @@ pub fn profile(em: &Emulator, obs: &[Obs], e: Effect, nuisance: Option<Effect>) 
     let w = vec![1.0; obs.len()];
     let mut vecs = vec![
         obs.iter().map(|o| o.residual_n).collect::<Vec<f64>>(),
-        obs.iter().map(|o| e.column(em, o.em)).collect(),
+        obs.iter().map(|o| o.column(em, e)).collect(),
     ];
     if let Some(u) = nuisance {
-        vecs.push(obs.iter().map(|o| u.column(em, o.em)).collect());
+        vecs.push(obs.iter().map(|o| o.column(em, u)).collect());
     }
     let z = whiten(obs, &all, &vecs);
     let chi: Vec<f64> = grid
@@ -645,6 +875,7 @@ pub fn identifiability(
     chosen: &[Effect],
 ) -> Identifiability {
     let all: Vec<usize> = (0..obs.len()).collect();
+    let aux = aux_rows(obs);
     let mut effects = Vec::new();
     let mut invisible = Vec::new();
     let mut cols = Vec::new();
@@ -652,7 +883,7 @@ pub fn identifiability(
     let mut physics_flags = Vec::new();
     let q99 = chi2_quantile(obs.len() as f64, 0.99);
     for &e in library {
-        let raw: Vec<f64> = obs.iter().map(|o| e.column(em, o.em)).collect();
+        let raw: Vec<f64> = obs.iter().map(|o| o.column(em, e)).collect();
         if let Some(sign) = e.expected_sign() {
             let nz: Vec<f64> = raw.iter().copied().filter(|x| x.abs() > 1e-9).collect();
             let wrong = nz.iter().filter(|x| **x * sign < 0.0).count();
@@ -696,7 +927,7 @@ pub fn identifiability(
     let generic_cols: Vec<(Generic, Vec<f64>)> = Generic::ALL
         .iter()
         .map(|&g| {
-            let raw: Vec<f64> = obs.iter().map(|o| g.column(em, o.em)).collect();
+            let raw: Vec<f64> = obs.iter().map(|o| o.generic_column(em, g)).collect();
             let c = whiten(obs, &all, std::slice::from_ref(&raw))
                 .pop()
                 .expect("one column");
@@ -731,7 +962,7 @@ pub fn identifiability(
                     a: effects[a],
                     b: effects[b],
                     cosine: cosine[a][b],
-                    experiment: separating_experiment(effects[a], effects[b]).to_string(),
+                    experiment: separating_experiment_given(effects[a], effects[b], aux),
                 });
             }
         }
@@ -776,6 +1007,7 @@ pub fn identifiability(
         detection_limits,
         physics_flags,
         generic_cosines,
+        auxiliary: aux_findings(obs),
     }
 }
 
@@ -820,8 +1052,10 @@ pub fn generic_check(
     let pos = model.iter().position(|x| *x == e)?;
     let all: Vec<usize> = (0..obs.len()).collect();
     let raw = vec![
-        obs.iter().map(|o| g.column(em, o.em)).collect::<Vec<f64>>(),
-        obs.iter().map(|o| e.column(em, o.em)).collect(),
+        obs.iter()
+            .map(|o| o.generic_column(em, g))
+            .collect::<Vec<f64>>(),
+        obs.iter().map(|o| o.column(em, e)).collect(),
     ];
     let w = whiten(obs, &all, &raw);
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
@@ -869,8 +1103,14 @@ pub fn generic_check(
 /// "a constant force of +X N explains the data as well; A and B cannot be told apart from
 /// each other or from any constant effect on these data; to separate them: …". The group
 /// holds the model's indistinguishable members and the equally-good singles `eq` that the
-/// same class mimics as well.
-pub fn generic_sentences(checks: &[GenericCheck], model: &[Effect], eq: &[Effect]) -> Vec<String> {
+/// same class mimics as well. The experiments named are those still missing from the data
+/// (`aux`: the standstill and tow rows it holds).
+pub fn generic_sentences(
+    checks: &[GenericCheck],
+    model: &[Effect],
+    eq: &[Effect],
+    aux: AuxRows,
+) -> Vec<String> {
     let mut out = Vec::new();
     for g in Generic::ALL {
         let hit: Vec<&GenericCheck> = checks
@@ -900,10 +1140,11 @@ pub fn generic_sentences(checks: &[GenericCheck], model: &[Effect], eq: &[Effect
             }
         };
         let list = join(group.iter().map(|e| e.label()).collect(), " and ");
-        let experiments = join(
-            group.iter().map(|e| e.isolating_experiment()).collect(),
-            " and ",
-        );
+        let experiments: Vec<String> = group
+            .iter()
+            .map(|e| e.isolating_experiment_given(aux))
+            .collect();
+        let experiments = join(experiments.iter().map(|x| x.as_str()).collect(), " and ");
         out.push(format!(
             "{} explains the data {}; {list} cannot be told apart {}from {} on these data; to separate them: {experiments}",
             g.describe(first.magnitude),
@@ -1173,7 +1414,7 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
         .library
         .iter()
         .copied()
-        .filter(|e| e.steady_identifiable() && obs.iter().any(|o| e.column(em, o.em).abs() > 1e-9))
+        .filter(|e| e.steady_identifiable() && obs.iter().any(|o| o.column(em, *e).abs() > 1e-9))
         .collect();
     let mut models = Vec::new();
     for (a, &ea) in lib.iter().enumerate() {
@@ -1182,12 +1423,14 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
             models.push(vec![ea, eb]);
         }
     }
-    let n = obs.len() as f64;
+    let aux_gap = aux_gap_significant(&obs);
     let mut ranking: Vec<ModelScore> = models
         .iter()
         .map(|m| {
             let mut s = score_model(em, &obs, &folds, m, Some(null.cv_rmse));
-            s.admissible = s.cv_reduction >= MIN_CV_REDUCTION && s.bic < null.bic - 2.0 && s.fits;
+            let heldout_ok = s.cv_reduction >= MIN_CV_REDUCTION
+                || (aux_gap && aux_measured(&obs, em, m) && heldout_within_noise(&obs, &folds, &s));
+            s.admissible = heldout_ok && s.bic < null.bic - 2.0 && s.fits;
             s
         })
         .collect();
@@ -1343,7 +1586,7 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
     });
     let generic_said = shown
         .as_ref()
-        .map(|m| generic_sentences(&generic, &m.effects, &equally_good))
+        .map(|m| generic_sentences(&generic, &m.effects, &equally_good, aux_rows(&obs)))
         .unwrap_or_default();
     let summary = summarise(
         &bd,
@@ -1355,7 +1598,8 @@ pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Di
         &generic_said,
         &ident,
         shrink.as_ref(),
-        n,
+        obs.iter().filter(|o| !o.kind.is_aux()).count(),
+        obs.iter().filter(|o| o.kind.is_aux()).count(),
     );
     Ok(Diagnosis {
         options: opt.clone(),
@@ -1406,12 +1650,20 @@ fn summarise(
     generic: &[String],
     id: &Identifiability,
     sh: Option<&Shrinkage>,
-    n: f64,
+    n: usize,
+    n_aux: usize,
 ) -> String {
-    let mut s = format!(
-        "Field − twin: mean {:+.0} N ({:+.1} %, 95 % CI {:+.0} to {:+.0} N), RMS {:.0} N over {} points; χ² {:.1} against a 99 % noise limit of {:.1}. ",
-        bd.bias.mean, bd.bias_pct, bd.bias.lo, bd.bias.hi, bd.rms_n, n, bd.chi2_null, bd.chi2_null_limit
-    );
+    let mut s = if n_aux == 0 {
+        format!(
+            "Field − twin: mean {:+.0} N ({:+.1} %, 95 % CI {:+.0} to {:+.0} N), RMS {:.0} N over {} points; χ² {:.1} against a 99 % noise limit of {:.1}. ",
+            bd.bias.mean, bd.bias_pct, bd.bias.lo, bd.bias.hi, bd.rms_n, n, bd.chi2_null, bd.chi2_null_limit
+        )
+    } else {
+        format!(
+            "Field − twin: mean {:+.0} N ({:+.1} %, 95 % CI {:+.0} to {:+.0} N), RMS {:.0} N over {} digging points; χ² {:.1} over these and {} auxiliary row(s) against a 99 % noise limit of {:.1}. ",
+            bd.bias.mean, bd.bias_pct, bd.bias.lo, bd.bias.hi, bd.rms_n, n, bd.chi2_null, n_aux, bd.chi2_null_limit
+        )
+    };
     let names = |v: &[Effect]| v.iter().map(|e| e.name()).collect::<Vec<_>>().join(" + ");
     match verdict {
         Verdict::None => s += "The gap is within the noise: no effect is attributed.",
@@ -1451,6 +1703,20 @@ fn summarise(
             s += ".";
         }
     }
+    match &id.auxiliary {
+        Some(a) => {
+            s += &format!(" Auxiliary rows: {}.", a.sentences.join("; "));
+        }
+        None => {
+            // The offset / rolling-resistance pair is the one steady digging means can never
+            // split; the rows that do are cheap, so say how to record them.
+            use Effect::{RollingResistance as Rr, SensorOffset as Off};
+            let pair = |a: Effect, b: Effect| chosen.first() == Some(&a) && eq.contains(&b);
+            if verdict == Verdict::Attributed && (pair(Rr, Off) || pair(Off, Rr)) {
+                s += " Adding a `standstill` row (machine at rest, shovel lifted: the load-cell offset alone) and a `tow` row (shovel lifted, driven: rolling resistance plus the offset) to the field CSV (column `kind`) separates them.";
+            }
+        }
+    }
     if let Some(sh) = sh {
         s += &format!(
             " Held-out gap {:.0} → {:.0} N ({:.0} ± {:.0} % removed, {}).",
@@ -1486,8 +1752,131 @@ mod tests {
                 draught_n: scale * em.plc_draught(i, m),
                 drawbar_kw: None,
                 order: i,
+                kind: PointKind::Dig,
             })
             .collect()
+    }
+
+    /// `f` plus exact auxiliary rows of the given kinds (tow at 2 km/h, vibration off).
+    fn with_aux(mut f: Vec<FieldPoint>, m: &Magnitudes, kinds: &[PointKind]) -> Vec<FieldPoint> {
+        for &kind in kinds {
+            f.push(FieldPoint {
+                frequency_hz: 0.0,
+                speed_kmh: if kind == PointKind::Tow { 2.0 } else { 0.0 },
+                draught_n: crate::gap::emulator::aux_plc_draught(kind, m),
+                drawbar_kw: None,
+                order: f.len(),
+                kind,
+            });
+        }
+        f
+    }
+
+    #[test]
+    fn aux_rows_separate_offset_and_rolling_resistance() {
+        use PointKind::{Standstill, Tow};
+        let em = Emulator::from_cache(&synthetic_cache("twin", 1, 0.0)).unwrap();
+        let opt = Options::default();
+        let (rr, off) = (Effect::RollingResistance, Effect::SensorOffset);
+        let prob = |d: &Diagnosis, e: Effect| {
+            d.posterior
+                .iter()
+                .find(|p| p.effects == [e])
+                .map_or(0.0, |p| p.probability)
+        };
+        let offset = Magnitudes {
+            offset: 2000.0,
+            ..Magnitudes::default()
+        };
+        let rolling = Magnitudes {
+            rolling: 0.08,
+            ..Magnitudes::default()
+        };
+        for (m, truth, other) in [(offset, off, rr), (rolling, rr, off)] {
+            // Digging points only: the two are one constant column, a group, not confident,
+            // and the report says which rows would split them.
+            let d = diagnose(&field_from(&em, &m, 1.0), &em, &opt).unwrap();
+            assert_eq!(d.verdict, Verdict::Attributed);
+            assert!(!d.confident, "{truth:?}: {:?}", d.caveats);
+            assert!(
+                d.chosen == [truth] && d.equally_good.contains(&other)
+                    || d.chosen == [other] && d.equally_good.contains(&truth),
+                "{truth:?}: {:?} {:?}",
+                d.chosen,
+                d.equally_good
+            );
+            assert!(d.identifiability.auxiliary.is_none());
+            assert!(
+                d.summary.contains("a `standstill` row") && d.summary.contains("a `tow` row"),
+                "{}",
+                d.summary
+            );
+            // With a standstill and a tow row: the injected one, confidently, at its size.
+            let f = with_aux(field_from(&em, &m, 1.0), &m, &[Standstill, Tow]);
+            let d = diagnose(&f, &em, &opt).unwrap();
+            assert_eq!(d.verdict, Verdict::Attributed);
+            assert_eq!(d.chosen, [truth], "{:?}", d.posterior);
+            assert!(d.confident, "{truth:?}: {:?}", d.caveats);
+            assert!(d.equally_good.is_empty(), "{:?}", d.equally_good);
+            assert!(prob(&d, truth) >= CONFIDENT && prob(&d, other) < 0.01);
+            assert!((truth.get(&d.magnitudes) - truth.get(&m)).abs() <= 0.01 * truth.get(&m));
+            assert!(!d
+                .identifiability
+                .confounded
+                .iter()
+                .any(|p| [p.a, p.b].contains(&rr) && [p.a, p.b].contains(&off)));
+            // Calibration in every fold: the same 2 × 3 folds, none holding an auxiliary row,
+            // and no auxiliary level in the breakdown.
+            assert_eq!(d.folds.len(), 6);
+            assert!(d
+                .folds
+                .iter()
+                .all(|fo| fo.held.iter().all(|&i| !d.points[i].kind.is_aux())));
+            assert!(d.breakdown.by_speed.iter().all(|l| l.level > 0.0));
+            assert_eq!(d.breakdown.by_frequency.len(), 3);
+            assert!(
+                d.breakdown.bias_pct.is_finite() && d.breakdown.drift_pct_per_run.mean.is_finite()
+            );
+            let a = d.identifiability.auxiliary.as_ref().unwrap();
+            assert_eq!((a.standstill_rows, a.tow_rows), (1, 1));
+            assert!((a.offset_n.unwrap().mean - m.offset).abs() < 1e-9);
+            assert!((a.rolling_n.unwrap().mean - m.rolling * 30_000.0).abs() < 1e-9);
+            // What the rows established, not a recommendation to record them.
+            assert!(d.summary.contains("Auxiliary rows:"), "{}", d.summary);
+            assert!(!d.summary.contains("a `standstill` row"), "{}", d.summary);
+            assert!(
+                !d.summary.contains("a zero reading at standstill"),
+                "{}",
+                d.summary
+            );
+        }
+        // A tow row alone reads rolling resistance plus the offset: still one column, and the
+        // experiment named is the missing standstill reading.
+        let f = with_aux(field_from(&em, &offset, 1.0), &offset, &[Tow]);
+        let d = diagnose(&f, &em, &opt).unwrap();
+        assert!(!d.confident);
+        let pair = d
+            .identifiability
+            .confounded
+            .iter()
+            .find(|p| p.a == rr && p.b == off)
+            .expect("rolling resistance ~ offset with a tow row only");
+        assert!(
+            pair.experiment.starts_with("a zero reading at standstill"),
+            "{}",
+            pair.experiment
+        );
+        let a = d.identifiability.auxiliary.as_ref().unwrap();
+        assert!(
+            a.sentences[0].contains("cannot be split"),
+            "{:?}",
+            a.sentences
+        );
+        // A standstill row alone fixes the offset: an injected offset is confident.
+        let f = with_aux(field_from(&em, &offset, 1.0), &offset, &[Standstill]);
+        let d = diagnose(&f, &em, &opt).unwrap();
+        assert_eq!(d.chosen, [off]);
+        assert!(d.confident, "{:?}", d.caveats);
     }
 
     #[test]

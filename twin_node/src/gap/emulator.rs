@@ -13,7 +13,7 @@
 //! unchanged.
 
 use super::cache::{velocity_ratio, CachedRun, RunCache, RunKind};
-use super::field::same_point;
+use super::field::{same_point, PointKind};
 use super::{GapError, Result};
 use serde::Serialize;
 
@@ -96,6 +96,19 @@ pub struct Emulator {
 /// Load on the harvester's wheels and rollers the rolling-resistance ratio acts on, N
 /// (effects.rs default, harvester.md / sim-to-real.md: 30 kN).
 pub const WHEEL_LOAD_N: f64 = 30_000.0;
+
+/// Steady PLC reading of an auxiliary row with effects, N: gain × hitch force + offset, with
+/// the hitch force 0 at standstill and ρW on tow (shovel lifted: no soil, no soil inertia; a
+/// lag leaves the steady mean alone). Exact, no DEM; the twin as is reads 0 N at both.
+/// Digging rows go through [`Emulator::plc_draught`].
+pub fn aux_plc_draught(kind: PointKind, m: &Magnitudes) -> f64 {
+    debug_assert!(kind.is_aux(), "a digging row has no exact reading");
+    let hitch = match kind {
+        PointKind::Tow => m.rolling * WHEEL_LOAD_N,
+        PointKind::Standstill | PointKind::Dig => 0.0,
+    };
+    (1.0 + m.gain) * hitch + m.offset
+}
 
 impl Emulator {
     /// Builds the emulator; every point needs a base run and the three sensitivity runs

@@ -1,10 +1,64 @@
 //! Steady field measurements: one row per operating point (a run held at one frequency and
 //! speed and averaged, as the published trials report them), read from CSV with `#`
 //! comments. The row order is kept as the run order (drift and run-order effects).
+//!
+//! An optional `kind` column marks auxiliary rows the field engineers record besides the
+//! digging runs: `standstill` (machine at rest, shovel lifted, load cell read) and `tow`
+//! (shovel lifted, driven). They carry no soil force, so they measure the load-cell offset
+//! and the rolling resistance on their own ([`PointKind`]).
 
 use super::{GapError, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// What a field row measured.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PointKind {
+    /// A digging run at steady setpoints (the operating points the twin emulates).
+    #[default]
+    Dig,
+    /// Machine at rest, shovel lifted, load cell read: no force on the hitch, so the reading
+    /// is the load-cell offset.
+    Standstill,
+    /// Shovel lifted and driven (vibration off or on): no soil force, so the reading is the
+    /// rolling resistance (through the load-cell gain) plus the offset.
+    Tow,
+}
+
+impl PointKind {
+    /// The values of the `kind` column.
+    pub const NAMES: [&'static str; 3] = ["dig", "standstill", "tow"];
+
+    /// Name as in the CSV.
+    pub fn name(self) -> &'static str {
+        match self {
+            PointKind::Dig => "dig",
+            PointKind::Standstill => "standstill",
+            PointKind::Tow => "tow",
+        }
+    }
+
+    /// Parses a `kind` cell; an empty cell is a digging run (backward compatible).
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "" | "dig" => Some(PointKind::Dig),
+            "standstill" => Some(PointKind::Standstill),
+            "tow" => Some(PointKind::Tow),
+            _ => None,
+        }
+    }
+
+    /// A standstill or tow row: calibration data, not an operating point.
+    pub fn is_aux(self) -> bool {
+        self != PointKind::Dig
+    }
+
+    /// For `skip_serializing_if`: files without auxiliary rows serialise as before.
+    pub fn is_dig(&self) -> bool {
+        *self == PointKind::Dig
+    }
+}
 
 /// One steady field operating point.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -19,10 +73,14 @@ pub struct FieldPoint {
     pub drawbar_kw: Option<f64>,
     /// Position in the file (run order), from 0.
     pub order: usize,
+    /// Digging run or auxiliary row (`kind` column; `dig` when absent).
+    #[serde(default, skip_serializing_if = "PointKind::is_dig")]
+    pub kind: PointKind,
 }
 
 /// Parses field CSV text; needs `frequency_hz`, `speed_kmh`, `draught_n` (extra columns are
-/// kept out; `drawbar_kw` is optional).
+/// kept out; `drawbar_kw` and `kind` are optional). Digging rows need speed > 0, standstill
+/// rows speed 0, tow rows speed > 0; frequency >= 0 everywhere.
 pub fn parse_field(text: &str) -> Result<Vec<FieldPoint>> {
     let body: String = text
         .lines()
@@ -51,6 +109,7 @@ pub fn parse_field(text: &str) -> Result<Vec<FieldPoint>> {
         need("draught_n")?,
     );
     let cp = col("drawbar_kw");
+    let ck = col("kind");
     let mut out = Vec::new();
     for (i, rec) in rd.records().enumerate() {
         let rec = rec.map_err(|e| GapError::Field(format!("row {}: {e}", i + 1)))?;
@@ -64,6 +123,19 @@ pub fn parse_field(text: &str) -> Result<Vec<FieldPoint>> {
             }
             Ok(x)
         };
+        let kind = match ck {
+            Some(c) => {
+                let s = rec.get(c).unwrap_or("");
+                PointKind::parse(s).ok_or_else(|| {
+                    GapError::Field(format!(
+                        "row {}: kind '{s}' is not one of {} (empty = dig)",
+                        i + 1,
+                        PointKind::NAMES.join(", ")
+                    ))
+                })?
+            }
+            None => PointKind::Dig,
+        };
         let p = FieldPoint {
             frequency_hz: num(cf, "frequency_hz")?,
             speed_kmh: num(cv, "speed_kmh")?,
@@ -73,12 +145,29 @@ pub fn parse_field(text: &str) -> Result<Vec<FieldPoint>> {
                 _ => None,
             },
             order: i,
+            kind,
         };
-        if !(p.speed_kmh > 0.0 && p.frequency_hz >= 0.0) {
-            return Err(GapError::Field(format!(
-                "row {}: speed must be > 0 and frequency >= 0",
-                i + 1
-            )));
+        match kind {
+            PointKind::Dig if !(p.speed_kmh > 0.0 && p.frequency_hz >= 0.0) => {
+                return Err(GapError::Field(format!(
+                    "row {}: speed must be > 0 and frequency >= 0",
+                    i + 1
+                )));
+            }
+            PointKind::Standstill if !(p.speed_kmh == 0.0 && p.frequency_hz >= 0.0) => {
+                return Err(GapError::Field(format!(
+                    "row {}: a standstill row needs speed 0 (the machine at rest) and frequency >= 0; speed is {}",
+                    i + 1,
+                    p.speed_kmh
+                )));
+            }
+            PointKind::Tow if !(p.speed_kmh > 0.0 && p.frequency_hz >= 0.0) => {
+                return Err(GapError::Field(format!(
+                    "row {}: a tow row needs speed > 0 (driven with the shovel lifted) and frequency >= 0",
+                    i + 1
+                )));
+            }
+            _ => {}
         }
         out.push(p);
     }
@@ -137,5 +226,50 @@ mod tests {
             .to_string()
             .contains("not a number"));
         assert!(parse_field("frequency_hz,speed_kmh,draught_n\n").is_err());
+        assert!(p.iter().all(|q| q.kind == PointKind::Dig));
+    }
+
+    #[test]
+    fn kind_column_marks_auxiliary_rows() {
+        let text = "frequency_hz,speed_kmh,draught_n,kind\n5,1,100,\n5,2,120,dig\n0,0,-40,standstill\n0,2,3010,tow\n9.75,0,-30,standstill\n";
+        let p = parse_field(text).unwrap();
+        let kinds: Vec<PointKind> = p.iter().map(|q| q.kind).collect();
+        use PointKind::*;
+        assert_eq!(kinds, [Dig, Dig, Standstill, Tow, Standstill]);
+        assert_eq!(p[3].draught_n, 3010.0);
+        assert_eq!(p[2].order, 2);
+        // Serialised without the field for digging rows (reports of files without the
+        // column stay as they were), with it for auxiliary ones.
+        assert!(!serde_json::to_string(&p[0]).unwrap().contains("kind"));
+        assert!(serde_json::to_string(&p[3])
+            .unwrap()
+            .contains("\"kind\":\"tow\""));
+    }
+
+    #[test]
+    fn bad_kinds_and_speeds_are_rejected() {
+        let err = |t: &str| parse_field(t).unwrap_err().to_string();
+        let e = err("frequency_hz,speed_kmh,draught_n,kind\n5,1,100,dig\n0,0,10,parked\n");
+        assert!(
+            e.contains("row 2") && e.contains("'parked'") && e.contains("dig, standstill, tow"),
+            "{e}"
+        );
+        let e = err("frequency_hz,speed_kmh,draught_n,kind\n5,1,100,\n0,1.5,10,standstill\n");
+        assert!(
+            e.contains("row 2") && e.contains("standstill row needs speed 0"),
+            "{e}"
+        );
+        let e = err("frequency_hz,speed_kmh,draught_n,kind\n0,0,3000,tow\n");
+        assert!(
+            e.contains("row 1") && e.contains("tow row needs speed > 0"),
+            "{e}"
+        );
+        // A digging row still needs a speed, with or without the column.
+        let e = err("frequency_hz,speed_kmh,draught_n,kind\n5,0,100,dig\n");
+        assert!(e.contains("speed must be > 0"), "{e}");
+        let e = err("frequency_hz,speed_kmh,draught_n\n5,0,100\n");
+        assert!(e.contains("speed must be > 0"), "{e}");
+        // Case matters: the column is machine-written.
+        assert!(err("frequency_hz,speed_kmh,draught_n,kind\n0,0,1,Standstill\n").contains("kind"));
     }
 }

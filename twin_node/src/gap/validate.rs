@@ -11,11 +11,17 @@
 //! coverage, held-out shrinkage, and leave-one-effect-out (injected effect removed from the
 //! library: confident hand-overs, split by whether the remaining library holds an exact alias
 //! of the removed column). `--format confusion` adds the confusion tables.
+//!
+//! With `--aux-rows` every campaign also carries a standstill row and a tow row at
+//! [`AUX_TOW_SPEED_KMH`] (shovel lifted), on which the injected effect acts physically (offset on
+//! both, rolling resistance on tow, gain on tow only through rolling resistance, soil effects
+//! not at all) with sensor noise only. Their noise comes from a separate random stream, so
+//! with and without the option the trials see the same digging data and magnitudes.
 
 use super::candidates::Effect;
 use super::diagnose::{diagnose, Options, Verdict};
-use super::emulator::{Emulator, Magnitudes};
-use super::field::FieldPoint;
+use super::emulator::{aux_plc_draught, Emulator, Magnitudes};
+use super::field::{FieldPoint, PointKind};
 use super::linalg::{quantise_n, Rng};
 use super::Result;
 use serde::Serialize;
@@ -60,7 +66,17 @@ pub struct SuiteOptions {
     pub noise_frac: f64,
     /// Diagnosis options (the assumed noise is the diagnoser's, not the truth's).
     pub diagnosis: Options,
+    /// Every campaign also carries one standstill and one tow row (`--aux-rows`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub aux_rows: bool,
 }
+
+/// Speed of the synthetic tow row, km/h (a typical digging speed: rolling resistance does
+/// not depend on it in the model, so any driven speed measures it).
+pub const AUX_TOW_SPEED_KMH: f64 = 2.0;
+
+/// Mixed into the suite seed for the auxiliary rows' noise stream.
+const AUX_STREAM: u64 = 0x5eed_a0c5_0000_0001;
 
 /// One trial's outcome.
 #[derive(Clone, Debug, Serialize)]
@@ -190,13 +206,16 @@ fn median(v: &mut [f64]) -> Option<f64> {
     })
 }
 
-/// Generates one trial's "field" data from the truth emulator.
+/// Generates one trial's "field" data from the truth emulator; with `aux`, one standstill row
+/// and one tow row follow the digging points (their noise drawn from `aux`, so the digging
+/// data do not depend on whether they are there).
 pub fn synthesise(
     truth: &Emulator,
     twin: &Emulator,
     inj: Injection,
     rng: &mut Rng,
     noise: f64,
+    aux: Option<&mut Rng>,
 ) -> (Vec<FieldPoint>, f64) {
     let mut m = Magnitudes::default();
     let mut injected = 0.0;
@@ -235,7 +254,7 @@ pub fn synthesise(
         .sqrt();
     let bump = rng.range(0.06, 0.12) * rng.sign();
     let patch = rng.range(0.3, 0.6);
-    let out = pts
+    let mut out: Vec<FieldPoint> = pts
         .iter()
         .enumerate()
         .map(|(k, &i)| {
@@ -259,21 +278,46 @@ pub fn synthesise(
                 draught_n: quantise_n(y, 10.0),
                 drawbar_kw: None,
                 order: k,
+                kind: PointKind::Dig,
             }
         })
         .collect();
+    if let Some(arng) = aux {
+        for (kind, v) in [
+            (PointKind::Standstill, 0.0),
+            (PointKind::Tow, AUX_TOW_SPEED_KMH),
+        ] {
+            let y = aux_plc_draught(kind, &m) + super::diagnose::AUX_SENSOR_SD_N * arng.normal();
+            out.push(FieldPoint {
+                frequency_hz: 0.0,
+                speed_kmh: v,
+                draught_n: quantise_n(y, 10.0),
+                drawbar_kw: None,
+                order: out.len(),
+                kind,
+            });
+        }
+    }
     (out, injected)
 }
 
-/// Runs one trial.
+/// Runs one trial (`aux`: the auxiliary rows' noise stream, used when `opt.aux_rows`).
 pub fn trial(
     truth: &Emulator,
     twin: &Emulator,
     inj: Injection,
     rng: &mut Rng,
+    aux: &mut Rng,
     opt: &SuiteOptions,
 ) -> Result<Trial> {
-    let (field, injected) = synthesise(truth, twin, inj, rng, opt.noise_frac);
+    let (field, injected) = synthesise(
+        truth,
+        twin,
+        inj,
+        rng,
+        opt.noise_frac,
+        opt.aux_rows.then_some(aux),
+    );
     // Noise-free gap of the injected effect alone, for detectability.
     let mut m0 = Magnitudes::default();
     if let Injection::Single(e) | Injection::LeaveOut(e) = inj {
@@ -292,6 +336,10 @@ pub fn trial(
         .points
         .iter()
         .map(|o| {
+            if o.kind.is_aux() {
+                // The twin reads 0 N there; the effect's reading is exact.
+                return aux_plc_draught(o.kind, &m0);
+            }
             let j = truth
                 .index(o.frequency_hz, o.speed_kmh)
                 .expect("same points");
@@ -309,8 +357,7 @@ pub fn trial(
     // column to the noise-free gap, whitened as in the diagnosis.
     let (mut distinguishable, mut aliases) = (true, Vec::new());
     if let Injection::Single(e) | Injection::LeaveOut(e) = inj {
-        let col =
-            |x: Effect| -> Vec<f64> { d.points.iter().map(|o| x.column(twin, o.em)).collect() };
+        let col = |x: Effect| -> Vec<f64> { d.points.iter().map(|o| o.column(twin, x)).collect() };
         let own = super::diagnose::whiten(&d.points, &all, &[col(e)])
             .pop()
             .unwrap_or_default();
@@ -378,6 +425,7 @@ pub fn trial(
 pub fn run_suite(truth: &Emulator, twin: &Emulator, opt: &SuiteOptions) -> Result<SuiteScores> {
     let t0 = std::time::Instant::now();
     let mut rng = Rng::new(opt.seed);
+    let mut aux_rng = Rng::new(opt.seed ^ AUX_STREAM);
     let lib: Vec<Effect> = opt.diagnosis.library.clone();
     let mut cases = vec![Injection::Null];
     cases.extend(lib.iter().map(|&e| Injection::Single(e)));
@@ -393,7 +441,7 @@ pub fn run_suite(truth: &Emulator, twin: &Emulator, opt: &SuiteOptions) -> Resul
     for inj in cases {
         let mut ts = Vec::new();
         for _ in 0..opt.trials {
-            ts.push(trial(truth, twin, inj, &mut rng, opt)?);
+            ts.push(trial(truth, twin, inj, &mut rng, &mut aux_rng, opt)?);
         }
         scores.push(score_case(&inj, &ts));
         all.extend(ts);
@@ -548,6 +596,9 @@ pub fn format_scores(s: &SuiteScores) -> String {
     let mut o = String::new();
     let _ = writeln!(o, "proof suite: {} trials per case, seed {}, truth noise {:.1} %, assumed {:.1} %; configuration gap (truth − twin baselines) {:.1} % RMS",
         s.options.trials, s.options.seed, 100.0 * s.options.noise_frac, 100.0 * s.options.diagnosis.field_noise_frac, s.configuration_gap_pct);
+    if s.options.aux_rows {
+        let _ = writeln!(o, "auxiliary rows: one standstill and one tow ({AUX_TOW_SPEED_KMH} km/h, shovel lifted) per campaign, sensor noise {:.0} N (1 SD) + 10 N quantisation", super::diagnose::AUX_SENSOR_SD_N);
+    }
     let _ = writeln!(
         o,
         "{:<44} {:>5} {:>5} {:>5} {:>5} {:>6} {:>6} {:>6} {:>7} {:>6} {:>6}  named",
@@ -690,6 +741,7 @@ pub fn run_cli(a: &crate::gap_cmd::ValidateArgs) -> anyhow::Result<()> {
         seed: a.seed,
         noise_frac: 0.015,
         diagnosis: Options::default(),
+        aux_rows: a.aux_rows,
     };
     let s = run_suite(&truth, &twin, &opt)?;
     match a.format.as_str() {
@@ -699,4 +751,53 @@ pub fn run_cli(a: &crate::gap_cmd::ValidateArgs) -> anyhow::Result<()> {
         other => anyhow::bail!("unknown format '{other}': use text, confusion or json"),
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gap::emulator::tests::synthetic_cache;
+
+    fn suite(aux_rows: bool) -> SuiteScores {
+        let twin = Emulator::from_cache(&synthetic_cache("twin", 1, 0.0)).unwrap();
+        // Another "configuration": a few % of point-to-point wobble on the baselines.
+        let truth = Emulator::from_cache(&synthetic_cache("truth", 101, 1.0)).unwrap();
+        let opt = SuiteOptions {
+            trials: 6,
+            seed: 3,
+            noise_frac: 0.015,
+            diagnosis: Options::default(),
+            aux_rows,
+        };
+        run_suite(&truth, &twin, &opt).unwrap()
+    }
+
+    #[test]
+    fn aux_rows_raise_named_first() {
+        let (without, with) = (suite(false), suite(true));
+        // Same digging data in both (separate noise stream for the auxiliary rows).
+        let dig = |s: &SuiteScores| -> Vec<f64> { s.trials.iter().map(|t| t.injected).collect() };
+        assert_eq!(dig(&without), dig(&with));
+        assert!(
+            with.single_named_first > without.single_named_first,
+            "named first: with {} without {}",
+            with.single_named_first,
+            without.single_named_first
+        );
+        let case = |s: &SuiteScores, e: Effect| {
+            s.cases
+                .iter()
+                .find(|c| c.case == e.name())
+                .map(|c| (c.named_first, c.trials))
+                .unwrap()
+        };
+        for e in [Effect::RollingResistance, Effect::SensorOffset] {
+            let (k, n) = case(&with, e);
+            assert_eq!(k, n, "{e:?} with aux rows");
+        }
+        assert_eq!(with.null_false_attribution, 0.0);
+        assert!(with.leave_out_confident_wrong <= 0.1);
+        assert!(format_scores(&with).contains("auxiliary rows: one standstill and one tow"));
+        assert!(!format_scores(&without).contains("auxiliary rows"));
+    }
 }
