@@ -24,14 +24,6 @@ use serde::{Deserialize, Serialize};
 
 type Vec3 = Vector3<f64>;
 
-/// Most lid presses of the compaction.
-const COMPACTION_PRESSES: usize = 8;
-/// Largest press past the target height, as a fraction: pressing far past it overlaps grains
-/// so much that they burst out when the lid lifts.
-const MAX_OVERSHOOT: f64 = 0.10;
-/// Lid speed on release, m/s: slow, so that an elastic soil relaxes instead of jumping.
-const LID_RELEASE_SPEED: f64 = 0.1;
-
 /// One layer of a bin.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -303,18 +295,18 @@ impl SoilBinSpec {
         }
         let mut s = sim.expect("at least one layer");
         if let Some(target) = self.target_bulk_density {
-            // Presses until the core is within 1 % of the target. The first press aims 2 %
-            // short (a plastic soil keeps what it is given and cannot be loosened again);
-            // each later one adds the measured relative shortfall, since an elastic or
-            // cohesive soil springs back by an amount only a press can tell.
-            let mut overshoot = -0.02;
-            for attempt in 0..COMPACTION_PRESSES {
+            // The overshoot grows by each attempt's remaining shortfall: a cohesive soil
+            // springs back more than a frictional one.
+            let mut overshoot = 0.01;
+            for attempt in 0..6 {
                 bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface);
                 if bulk >= target * 0.99 {
                     break;
                 }
                 if attempt > 0 {
-                    overshoot = (overshoot + (target - bulk) / target).min(MAX_OVERSHOOT);
+                    // Capped: pressing far past the target overlaps grains so much that they
+                    // burst out when the lid lifts.
+                    overshoot = (overshoot + (target - bulk) / target).min(0.05);
                 }
                 // Press to the height at which the current mass would have the target density,
                 // less the overshoot, then release.
@@ -351,10 +343,10 @@ impl SoilBinSpec {
                     Some(Box::new(LinearSegment {
                         t0: t,
                         offset: Vec3::new(0.0, 0.0, z_now),
-                        velocity: Vec3::new(0.0, 0.0, LID_RELEASE_SPEED),
+                        velocity: Vec3::new(0.0, 0.0, 0.5),
                     })),
                 );
-                s.run((0.025 / LID_RELEASE_SPEED / s.dt()).ceil() as u64)?;
+                s.run((0.05 / s.dt()).ceil() as u64)?;
                 let t = s.time();
                 s.set_wall_kinematics(
                     lid,
@@ -370,12 +362,6 @@ impl SoilBinSpec {
                     [0.0, 0.0],
                     [self.length, self.width],
                     2.0 * self.base_radius,
-                );
-                tracing::debug!(
-                    attempt,
-                    overshoot,
-                    bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface),
-                    "soil bin: compaction press"
                 );
             }
         }
