@@ -677,7 +677,12 @@ pub fn repose(a: ReposeArgs) -> Result<()> {
     let n = seeds.len() as f64;
     let mean = seeds.iter().map(|s| s.angle_deg).sum::<f64>() / n;
     let sd = if seeds.len() > 1 {
-        (seeds.iter().map(|s| (s.angle_deg - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+        (seeds
+            .iter()
+            .map(|s| (s.angle_deg - mean).powi(2))
+            .sum::<f64>()
+            / (n - 1.0))
+            .sqrt()
     } else {
         f64::NAN
     };

@@ -119,8 +119,23 @@ fn bench_prints_one_json_object_per_run_with_the_documented_keys() {
 #[test]
 fn repose_reports_each_fill_and_their_mean_and_rejects_unknown_settings() {
     let out = twin()
-        .args(["repose", "--set", "wall_cohesion=0", "--seeds", "2", "--particles", "150"])
-        .args(["--base-radius", "0.01", "--tube-radius", "0.06", "--format", "json"])
+        .args([
+            "repose",
+            "--set",
+            "wall_cohesion=0",
+            "--seeds",
+            "2",
+            "--particles",
+            "150",
+        ])
+        .args([
+            "--base-radius",
+            "0.01",
+            "--tube-radius",
+            "0.06",
+            "--format",
+            "json",
+        ])
         .output()
         .unwrap();
     assert!(
@@ -136,16 +151,25 @@ fn repose_reports_each_fill_and_their_mean_and_rejects_unknown_settings() {
         .map(|s| s["angle_deg"].as_f64().unwrap())
         .collect();
     // Two different fills give two different heaps, each a physical slope.
-    assert!(a[0] != a[1] && a.iter().all(|x| *x > 5.0 && *x < 75.0), "{a:?}");
+    assert!(
+        a[0] != a[1] && a.iter().all(|x| *x > 5.0 && *x < 75.0),
+        "{a:?}"
+    );
     let mean = r["mean_deg"].as_f64().unwrap();
     assert!((mean - 0.5 * (a[0] + a[1])).abs() < 1e-9);
     let se = r["se_deg"].as_f64().unwrap();
-    assert!((se - (a[0] - a[1]).abs() / 2.0).abs() < 1e-9, "SE of two: {se}");
+    assert!(
+        (se - (a[0] - a[1]).abs() / 2.0).abs() < 1e-9,
+        "SE of two: {se}"
+    );
     let bad = twin()
         .args(["repose", "--set", "wall_glue=1", "--particles", "150"])
         .output()
         .unwrap();
     assert!(!bad.status.success());
     let err = String::from_utf8_lossy(&bad.stderr);
-    assert!(err.contains("wall_glue") && err.contains("wall_cohesion"), "{err}");
+    assert!(
+        err.contains("wall_glue") && err.contains("wall_cohesion"),
+        "{err}"
+    );
 }
