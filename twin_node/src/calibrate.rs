@@ -104,18 +104,23 @@ fn parse_factor(s: &str) -> Result<(String, f64, f64), String> {
     let (lo, hi) = range
         .split_once(':')
         .ok_or_else(|| format!("factor '{s}': range must be LOW:HIGH"))?;
-    let lo: f64 = lo
-        .trim()
-        .parse()
-        .map_err(|_| format!("factor '{s}': '{lo}' is not a number"))?;
-    let hi: f64 = hi
-        .trim()
-        .parse()
-        .map_err(|_| format!("factor '{s}': '{hi}' is not a number"))?;
-    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
-        return Err(format!("factor '{s}': need finite LOW < HIGH"));
+    let (lo, hi) = (number("factor", s, lo)?, number("factor", s, hi)?);
+    if hi <= lo {
+        return Err(format!("factor '{s}': need LOW < HIGH"));
     }
     Ok((name.trim().to_string(), lo, hi))
+}
+
+/// A finite number from `t`, a part of the `what` argument `whole`.
+fn number(what: &str, whole: &str, t: &str) -> Result<f64, String> {
+    let v: f64 = t
+        .trim()
+        .parse()
+        .map_err(|_| format!("{what} '{whole}': '{t}' is not a number"))?;
+    if !v.is_finite() {
+        return Err(format!("{what} '{whole}': '{t}' must be finite"));
+    }
+    Ok(v)
 }
 
 /// Sets one named parameter in the material set.
@@ -606,14 +611,7 @@ fn parse_setting(s: &str) -> Result<(String, f64), String> {
     let (name, v) = s
         .split_once('=')
         .ok_or_else(|| format!("setting '{s}' must look like NAME=VALUE, e.g. wall_cohesion=0"))?;
-    let v: f64 = v
-        .trim()
-        .parse()
-        .map_err(|_| format!("setting '{s}': '{v}' is not a number"))?;
-    if !v.is_finite() {
-        return Err(format!("setting '{s}': value must be finite"));
-    }
-    Ok((name.trim().to_string(), v))
+    Ok((name.trim().to_string(), number("setting", s, v)?))
 }
 
 /// Per-seed and pooled angles of `twin repose`.

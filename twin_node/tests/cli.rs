@@ -6,18 +6,24 @@ fn twin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_twin"))
 }
 
-#[test]
-fn sim_runs_the_builtin_scene_and_writes_its_outputs() {
-    let dir = std::env::temp_dir().join(format!("twin-sim-{}", std::process::id()));
-    let out = twin()
-        .args(["sim", "--quiet", "--duration", "0.004", "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+/// Runs the command and fails the test with its stderr unless it succeeds.
+fn succeed(cmd: &mut Command) -> std::process::Output {
+    let out = cmd.output().unwrap();
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+#[test]
+fn sim_runs_the_builtin_scene_and_writes_its_outputs() {
+    let dir = std::env::temp_dir().join(format!("twin-sim-{}", std::process::id()));
+    succeed(
+        twin()
+            .args(["sim", "--quiet", "--duration", "0.004", "--out"])
+            .arg(&dir),
     );
     let csv = std::fs::read_to_string(dir.join("wall_forces.csv")).unwrap();
     assert!(csv.starts_with("time_s,wall,fx_n"));
@@ -67,29 +73,21 @@ fn sim_rejects_a_bad_scene_with_a_clear_message() {
 
 #[test]
 fn bench_prints_one_json_object_per_run_with_the_documented_keys() {
-    let out = twin()
-        .args([
-            "bench",
-            "--format",
-            "json",
-            "--case",
-            "b",
-            "--rolling",
-            "cdt",
-            "--threads",
-            "1,2",
-            "--steps",
-            "20",
-            "--physics-steps",
-            "40",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = succeed(twin().args([
+        "bench",
+        "--format",
+        "json",
+        "--case",
+        "b",
+        "--rolling",
+        "cdt",
+        "--threads",
+        "1,2",
+        "--steps",
+        "20",
+        "--physics-steps",
+        "40",
+    ]));
     let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
@@ -118,30 +116,25 @@ fn bench_prints_one_json_object_per_run_with_the_documented_keys() {
 
 #[test]
 fn repose_reports_each_fill_and_their_mean_and_rejects_unknown_settings() {
-    let out = twin()
-        .args([
-            "repose",
-            "--set",
-            "wall_cohesion=0",
-            "--seeds",
-            "2",
-            "--particles",
-            "150",
-        ])
-        .args([
-            "--base-radius",
-            "0.01",
-            "--tube-radius",
-            "0.06",
-            "--format",
-            "json",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = succeed(
+        twin()
+            .args([
+                "repose",
+                "--set",
+                "wall_cohesion=0",
+                "--seeds",
+                "2",
+                "--particles",
+                "150",
+            ])
+            .args([
+                "--base-radius",
+                "0.01",
+                "--tube-radius",
+                "0.1",
+                "--format",
+                "json",
+            ]),
     );
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let seeds = r["seeds"].as_array().unwrap();
