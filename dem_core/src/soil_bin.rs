@@ -24,6 +24,9 @@ use serde::{Deserialize, Serialize};
 
 type Vec3 = Vector3<f64>;
 
+/// Most lid presses of the compaction (each ends with a settle, so each costs time).
+const COMPACTION_PRESSES: usize = 10;
+
 /// One layer of a bin.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -298,7 +301,7 @@ impl SoilBinSpec {
             // The overshoot grows by each attempt's remaining shortfall: a cohesive soil
             // springs back more than a frictional one.
             let mut overshoot = 0.01;
-            for attempt in 0..6 {
+            for attempt in 0..COMPACTION_PRESSES {
                 bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface);
                 if bulk >= target * 0.99 {
                     break;
@@ -362,6 +365,12 @@ impl SoilBinSpec {
                     [0.0, 0.0],
                     [self.length, self.width],
                     2.0 * self.base_radius,
+                );
+                tracing::debug!(
+                    attempt,
+                    overshoot,
+                    bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface),
+                    "soil bin: compaction press"
                 );
             }
         }
