@@ -355,10 +355,25 @@ fn run_rig(
     x: &[f64],
     rig: &CylinderLift,
 ) -> Result<LiftResult> {
+    let settings: Vec<(String, f64)> = spec
+        .iter()
+        .map(|f| f.0.clone())
+        .zip(x.iter().copied())
+        .collect();
+    rig_on(&configured(base, &settings)?, rig)
+}
+
+/// A copy of `base` with the named parameters set.
+fn configured(base: &MaterialSet, settings: &[(String, f64)]) -> Result<MaterialSet> {
     let mut set = base.clone();
-    for ((n, _, _), v) in spec.iter().zip(x) {
+    for (n, v) in settings {
         apply(&mut set, n, *v)?;
     }
+    Ok(set)
+}
+
+/// The rig run with the soil and steel of `set`.
+fn rig_on(set: &MaterialSet, rig: &CylinderLift) -> Result<LiftResult> {
     let soil = set.materials[set.index("soil").context("material set has no 'soil'")?].clone();
     let steel = set.materials[set.index("steel").context("material set has no 'steel'")?].clone();
     let pairs: Vec<PairEntry> = set
@@ -648,18 +663,13 @@ pub fn repose(a: ReposeArgs) -> Result<()> {
         bail!("--seeds must be at least 1");
     }
     let base = MaterialSet::builtin(&a.soil)?;
-    let names: Vec<(String, f64, f64)> = a
-        .settings
-        .iter()
-        .map(|(n, v)| (n.clone(), *v, *v))
-        .collect();
-    let values: Vec<f64> = a.settings.iter().map(|s| s.1).collect();
-    // Fail on a bad name before minutes of rig time.
-    run_setting_check(&base, &names, &values)?;
+    // Fail on a bad name or value before minutes of rig time.
+    let set = configured(&base, &a.settings)?;
+    set.table()?;
     let t0 = std::time::Instant::now();
     let runs: Vec<Result<LiftResult>> = (1..=a.seeds)
         .into_par_iter()
-        .map(|seed| run_rig(&base, &names, &values, &a.rig.rig(seed)))
+        .map(|seed| rig_on(&set, &a.rig.rig(seed)))
         .collect();
     let mut seeds = Vec::new();
     for (seed, r) in (1..=a.seeds).zip(runs) {
@@ -733,15 +743,5 @@ pub fn repose(a: ReposeArgs) -> Result<()> {
         rep.mean_deg - rep.target_deg,
         rep.wall_s.round()
     );
-    Ok(())
-}
-
-/// Applies the settings to a copy of the set, so a misspelt name fails at once.
-fn run_setting_check(base: &MaterialSet, spec: &[(String, f64, f64)], x: &[f64]) -> Result<()> {
-    let mut set = base.clone();
-    for ((n, _, _), v) in spec.iter().zip(x) {
-        apply(&mut set, n, *v)?;
-    }
-    set.table()?;
     Ok(())
 }

@@ -134,16 +134,17 @@ impl JkrCohesion {
         h: &mut ContactHistory,
     ) -> NormalResponse {
         let r = k.r_eff;
+        let g = self.gamma(p);
         let a = self.radius_from(k.overlap, r, p, h.normal[0]);
         h.normal[0] = a;
         let hertz = 4.0 * p.youngs_eff * a * a * a / (3.0 * r);
-        let (elastic, tangent) = if self.gamma(p) > 0.0 {
-            let ps = (PI * self.gamma(p) * p.youngs_eff).sqrt();
+        let (elastic, tangent) = if g > 0.0 {
+            let ps = (PI * g * p.youngs_eff).sqrt();
             let sa = a.sqrt();
             let f = hertz - 4.0 * ps * a * sa;
             // dF/dδ = (dF/da)/(dδ/da); dδ/da → 0 only at the end of the stable branch.
             let dfda = 4.0 * p.youngs_eff * a * a / r - 6.0 * ps * sa;
-            let ddda = 2.0 * a / r - (PI * self.gamma(p) / (p.youngs_eff * a)).sqrt();
+            let ddda = 2.0 * a / r - (PI * g / (p.youngs_eff * a)).sqrt();
             let s = if ddda > 1e-12 * a / r {
                 dfda / ddda
             } else {
@@ -154,11 +155,11 @@ impl JkrCohesion {
             (hertz, 2.0 * p.youngs_eff * a)
         };
         let sn = 2.0 * p.youngs_eff * a;
-        let gamma = -2.0 * (5.0f64 / 6.0).sqrt() * p.beta * (sn * k.m_eff).sqrt();
-        let force = elastic - gamma * k.vn;
+        let damping = -2.0 * (5.0f64 / 6.0).sqrt() * p.beta * (sn * k.m_eff).sqrt();
+        let force = elastic - damping * k.vn;
         let load = match self.friction_load {
             JkrFrictionLoad::Repulsive => hertz,
-            JkrFrictionLoad::PullOffOffset => (elastic + 3.0 * PI * self.gamma(p) * r).max(0.0),
+            JkrFrictionLoad::PullOffOffset => (elastic + 3.0 * PI * g * r).max(0.0),
         };
         NormalResponse {
             force,

@@ -454,12 +454,7 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
             let _ = writeln!(s);
         }
         for g in said {
-            let mut cs = g.chars();
-            let first = cs
-                .next()
-                .map(|c| c.to_uppercase().to_string())
-                .unwrap_or_default();
-            let _ = writeln!(s, "- {first}{}.", cs.as_str());
+            let _ = writeln!(s, "- {}.", sentence_case(g));
         }
     }
     let _ = writeln!(s, "\nPosterior probability of each single explanation (evidence: GLS likelihood integrated over the prior range of the magnitude, which carries the Occam factor a BIC penalty approximates; prior ½ on the twin as is, ½ shared by the effects). It says which effect the data favour *if* one library effect acts; the verdict above also needs the held-out and lack-of-fit tests.\n");
@@ -523,12 +518,7 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
     }
     if let Some(a) = &id.auxiliary {
         for x in &a.sentences {
-            let mut cs = x.chars();
-            let first = cs
-                .next()
-                .map(|c| c.to_uppercase().to_string())
-                .unwrap_or_default();
-            let _ = writeln!(s, "- Auxiliary rows: {first}{}.", cs.as_str());
+            let _ = writeln!(s, "- Auxiliary rows: {}.", sentence_case(x));
         }
     }
     for (e, why) in &id.invisible {
@@ -872,4 +862,13 @@ pub fn plots(
         root.present().map_err(draw_err)?;
     }
     Ok(())
+}
+
+/// `text` with its first letter upper-case (the diagnosis writes lower-case clauses).
+fn sentence_case(text: &str) -> String {
+    let mut cs = text.chars();
+    match cs.next() {
+        Some(c) => c.to_uppercase().chain(cs).collect(),
+        None => String::new(),
+    }
 }
