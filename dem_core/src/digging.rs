@@ -297,6 +297,7 @@ impl FreshSoil {
             rest_tolerance: 1e-3,
             max_settle_s: spec.max_settle_s,
             crop: None,
+            press_friction: crate::soil_bin::DEFAULT_PRESS_FRICTION,
         }
         .generate(law, &table)?;
         let mut tile = Self::from_bin(&bin);

@@ -4,10 +4,13 @@
 //!
 //! Procedure (as the field study's EDEM bins): each layer is rained into the box above the
 //! current surface at a loose random packing and settled under gravity; after the last layer a
-//! lid descends until the bulk density under it reaches the target (plus a small overshoot to
-//! cover the elastic rebound), holds, and lifts away; the bed then settles. Bulk density is
-//! measured in a core region (full bin area, from 10 % to 80 % of the surface height, particles
-//! counted by their centres), away from the floor's wall effect and the rough surface.
+//! lid descends until the bulk density under it reaches the target, with the friction lowered
+//! meanwhile so that the grains rearrange instead of springing back, then holds at full
+//! friction and lifts away; the bed then settles. A press that ends short is repeated with an
+//! overshoot. Pressing cannot loosen a bed: one that settles above its target stays there (with
+//! a warning). Bulk density is measured in a core region (full bin area, from 10 % to 80 % of
+//! the surface height, particles counted by their centres), away from the floor's wall effect
+//! and the rough surface.
 
 use crate::bond::ParallelBond;
 use crate::contact::ContactLaw;
@@ -26,6 +29,21 @@ type Vec3 = Vector3<f64>;
 
 /// Most lid presses of the compaction (each ends with a settle, so each costs time).
 const COMPACTION_PRESSES: usize = 10;
+
+/// A bed this close under its target (as a fraction) needs no further press.
+const DENSITY_TOLERANCE: f64 = 0.005;
+
+/// Default friction during the lid presses, as a fraction of each pair's coefficient.
+///
+/// At full friction (and rolling resistance) a frictional soil under the lid compresses
+/// elastically instead of rearranging, and springs back when the lid lifts: the 10 mm sandy
+/// loam gained 2–25 kg/m³ a press and stopped 2 % short after ten. At 0.2 the grains slide
+/// into the pressed volume and stay there (two presses, within 1 %).
+pub const DEFAULT_PRESS_FRICTION: f64 = 0.2;
+
+fn default_press_friction() -> f64 {
+    DEFAULT_PRESS_FRICTION
+}
 
 /// One layer of a bin.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -64,6 +82,11 @@ pub struct SoilBinSpec {
     /// Plants inserted after one of the layers (the study: subsoil, plants, topsoil).
     #[serde(default)]
     pub crop: Option<CropLayer>,
+    /// Sliding friction of every pair while the lid descends, as a fraction of its own
+    /// (restored when it stops, so the bed settles with the soil's friction); 1 presses at full
+    /// friction.
+    #[serde(default = "default_press_friction")]
+    pub press_friction: f64,
 }
 
 /// Bonded plants placed on the field grid between two layers.
@@ -103,6 +126,7 @@ impl Default for SoilBinSpec {
             rest_tolerance: 1e-3,
             max_settle_s: 1.5,
             crop: None,
+            press_friction: DEFAULT_PRESS_FRICTION,
         }
     }
 }
@@ -177,6 +201,14 @@ pub fn surface_height(sim: &Simulation, lo: [f64; 2], size: [f64; 2], d: f64) ->
     filled.iter().sum::<f64>() / filled.len().max(1) as f64
 }
 
+/// Every material pair (a ≤ b) with its friction coefficient.
+fn pair_frictions(t: &MaterialTable) -> Vec<(u16, u16, f64)> {
+    let n = t.len() as u16;
+    (0..n)
+        .flat_map(|a| (a..n).map(move |b| (a, b, t.pair(a, b).friction)))
+        .collect()
+}
+
 /// Runs until the kinetic energy per particle is below `tol` · m g r (or `max_s` passes).
 fn settle(sim: &mut Simulation, tol: f64, max_s: f64) -> Result<(), SimError> {
     let p = &sim.particles;
@@ -211,6 +243,12 @@ impl SoilBinSpec {
             return Err(BinError::Invalid(
                 "length, width and base radius must be positive and there must be a layer".into(),
             ));
+        }
+        if !(self.press_friction > 0.0 && self.press_friction <= 1.0) {
+            return Err(BinError::Invalid(format!(
+                "press friction {} must be a fraction of the soil's friction in (0, 1]",
+                self.press_friction
+            )));
         }
         let dist = RadiusDistribution::Scaled {
             base: self.base_radius,
@@ -298,12 +336,14 @@ impl SoilBinSpec {
         }
         let mut s = sim.expect("at least one layer");
         if let Some(target) = self.target_bulk_density {
-            // The overshoot grows by each attempt's remaining shortfall: a cohesive soil
-            // springs back more than a frictional one.
-            let mut overshoot = 0.01;
+            // No overshoot at first: at press friction the grains stay about where the lid
+            // leaves them. If the bed still springs back, the overshoot grows by each
+            // attempt's remaining shortfall.
+            let mut overshoot: f64 = 0.0;
+            let full_friction = pair_frictions(s.materials());
             for attempt in 0..COMPACTION_PRESSES {
                 bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface);
-                if bulk >= target * 0.99 {
+                if bulk >= target * (1.0 - DENSITY_TOLERANCE) {
                     break;
                 }
                 if attempt > 0 {
@@ -311,10 +351,15 @@ impl SoilBinSpec {
                     // burst out when the lid lifts.
                     overshoot = (overshoot + (target - bulk) / target).min(0.05);
                 }
-                // Press to the height at which the current mass would have the target density,
-                // less the overshoot, then release.
+                for &(a, b, mu) in &full_friction {
+                    s.set_pair_friction(a, b, mu * self.press_friction)?;
+                }
+                // Press to the height at which the core would have the target density, less
+                // the overshoot, then release. The core is denser than the whole column (floor
+                // and surface layers pack loosely), by a ratio read from the bed as it is.
                 let mass: f64 = s.particles.mass.iter().sum();
-                let goal_h = mass / (target * area) * (1.0 - overshoot);
+                let core_to_column = (bulk * area * surface / mass).clamp(1.0, 1.2);
+                let goal_h = mass * core_to_column / (target * area) * (1.0 - overshoot);
                 let lid = s.walls().len() - 1;
                 let z_lid = surface + 2.0 * r_max;
                 let t = s.time();
@@ -329,6 +374,11 @@ impl SoilBinSpec {
                 );
                 let press_time = (z_lid - goal_h) / -v;
                 s.run((press_time.max(0.0) / s.dt()).ceil() as u64)?;
+                // Full friction again while the lid holds: grains that slid far enough stay,
+                // and a loose bed cannot go on collapsing past the target at low friction.
+                for &(a, b, mu) in &full_friction {
+                    s.set_pair_friction(a, b, mu)?;
+                }
                 let t = s.time();
                 let z_now = s.walls()[lid].state().origin.z;
                 s.set_wall_kinematics(
@@ -375,6 +425,14 @@ impl SoilBinSpec {
             }
         }
         bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface);
+        if let Some(target) = self.target_bulk_density.filter(|t| bulk > 1.01 * t) {
+            tracing::warn!(
+                "soil bin settled at {bulk:.0} kg/m³ under gravity, {:.1} % above its target \
+                 {target:.0} kg/m³: pressing cannot loosen a bed (generate it without a target to \
+                 use the settled density)",
+                100.0 * (bulk / target - 1.0)
+            );
+        }
         Ok(SoilBin {
             length: self.length,
             width: self.width,

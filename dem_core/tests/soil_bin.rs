@@ -172,3 +172,38 @@ fn a_bin_with_plants_keeps_them_bonded_at_tuber_depth_under_the_topsoil() {
     let back = SoilBin::from_text(&bin.to_text()).unwrap();
     assert_eq!(back.bonds, bin.bonds);
 }
+
+/// The sandy loam (Hertz–Mindlin, elastic–plastic rolling, JKR) under a lid at full friction
+/// compresses elastically and springs back (this bin gains ~15 kg/m³ a press). At lowered
+/// friction its grains rearrange and keep the target density.
+#[test]
+fn pressing_the_sandy_loam_at_lowered_friction_reaches_its_target() {
+    let set = dem_core::soils::MaterialSet::builtin("sandy-loam").unwrap();
+    let table = set.table().unwrap();
+    let spec = |press_friction: f64| SoilBinSpec {
+        length: 0.25,
+        width: 0.25,
+        layers: vec![Layer {
+            material: table.id("soil").unwrap(),
+            thickness: 0.12,
+        }],
+        base_radius: 0.01,
+        target_bulk_density: Some(1536.0),
+        press_friction,
+        ..SoilBinSpec::default()
+    };
+    let bin = spec(0.2).generate(set.contact, &table).unwrap();
+    assert!(
+        (bin.bulk_density - 1536.0).abs() / 1536.0 < 0.005,
+        "at press friction 0.2: {} kg/m³",
+        bin.bulk_density
+    );
+    let err = spec(0.0)
+        .generate(set.contact, &table)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("press friction") && err.contains("(0, 1]"),
+        "{err}"
+    );
+}

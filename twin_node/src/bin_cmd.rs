@@ -20,9 +20,14 @@ pub struct BinArgs {
     /// Base particle radius, m (radii 0.5–1.5 of it; the study does not report it).
     #[arg(long, default_value_t = 0.01)]
     base_radius: f64,
-    /// Target bulk density, kg/m³ (the study's sandy loam: 1536).
-    #[arg(long, default_value_t = 1536.0)]
-    bulk_density: f64,
+    /// Target bulk density, kg/m³. Default: the study's 1536 for the sandy loam; the clay,
+    /// for which the study gives none, as it settles under gravity.
+    #[arg(long)]
+    bulk_density: Option<f64>,
+    /// Friction while the lid compacts the bed, as a fraction of the soil's (restored before
+    /// the final settle); 1 presses at full friction, which a frictional soil springs back from.
+    #[arg(long, default_value_t = dem_core::soil_bin::DEFAULT_PRESS_FRICTION)]
+    press_friction: f64,
     /// Plant Jerusalem artichokes (sandy loam): subsoil, plants at 150 mm tuber depth on the
     /// 829 × 425 mm grid, topsoil.
     #[arg(long)]
@@ -53,6 +58,13 @@ pub fn run(a: BinArgs) -> Result<()> {
     let set = MaterialSet::builtin(&a.soil)?;
     let table = set.table()?;
     let soil = table.id("soil").context("material set has no 'soil'")?;
+    let target = match a.bulk_density {
+        Some(rho) if !(rho.is_finite() && rho > 0.0) => {
+            bail!("--bulk-density {rho} must be a positive density in kg/m³, e.g. 1536")
+        }
+        Some(rho) => Some(rho),
+        None => (set.name == "sandy-loam").then_some(1536.0),
+    };
     let mut spec = SoilBinSpec {
         length: l,
         width: w,
@@ -61,7 +73,8 @@ pub fn run(a: BinArgs) -> Result<()> {
             thickness: d,
         }],
         base_radius: a.base_radius,
-        target_bulk_density: Some(a.bulk_density),
+        target_bulk_density: target,
+        press_friction: a.press_friction,
         seed: a.seed,
         ..SoilBinSpec::default()
     };
@@ -111,12 +124,16 @@ pub fn run(a: BinArgs) -> Result<()> {
     std::fs::write(&a.out, bin.to_text())
         .with_context(|| format!("writing {}", a.out.display()))?;
     println!(
-        "{} bin {l} x {w} x {d} m: {} particles ({} bonds), surface {:.3} m, bulk density {:.0} kg/m³, generated in {:.0} s -> {}",
+        "{} bin {l} x {w} x {d} m: {} particles ({} bonds), surface {:.3} m, bulk density {:.0} kg/m³ ({}), generated in {:.0} s -> {}",
         a.soil,
         bin.particles.len(),
         bin.bonds.len(),
         bin.surface,
         bin.bulk_density,
+        target.map_or("as settled, no target".to_string(), |t| format!(
+            "target {t:.0}, {:+.1} %",
+            100.0 * (bin.bulk_density / t - 1.0)
+        )),
         t0.elapsed().as_secs_f64(),
         a.out.display()
     );

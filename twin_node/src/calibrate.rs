@@ -69,11 +69,13 @@ pub struct RigArgs {
     /// Particles in the rig.
     #[arg(long, default_value_t = 700)]
     particles: usize,
-    /// Base particle radius, m (radii 0.5–1.5 of it).
-    #[arg(long, default_value_t = 0.003)]
+    /// Base particle radius, m (radii 0.5–1.5 of it). The default is the grain size of the
+    /// soil bins and digging strips: the test must run at the size the soil is used at (at
+    /// 3 mm the sandy loam's JKR pull-off is ~24 grain weights and the fill stands as a column).
+    #[arg(long, default_value_t = 0.01)]
     base_radius: f64,
     /// Tube radius, m.
-    #[arg(long, default_value_t = 0.03)]
+    #[arg(long, default_value_t = 0.1)]
     tube_radius: f64,
     /// Lift speed, m/s.
     #[arg(long, default_value_t = 0.05)]

@@ -166,3 +166,42 @@ fn repose_reports_each_fill_and_their_mean_and_rejects_unknown_settings() {
         "{err}"
     );
 }
+
+#[test]
+fn bin_compacts_the_sandy_loam_to_its_target_and_leaves_the_clay_as_settled() {
+    let dir = std::env::temp_dir().join(format!("twin-bin-{}", std::process::id()));
+    let run = |soil: &str, file: &str| {
+        let out = succeed(
+            twin()
+                .args(["bin", "--soil", soil, "--size", "0.2x0.2x0.08", "-o"])
+                .arg(dir.join(file)),
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let sandy = run("sandy-loam", "sandy.txt");
+    assert!(sandy.contains("(target 1536, "), "{sandy}");
+    let rho: f64 = sandy
+        .split("bulk density ")
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no density in: {sandy}"));
+    // Four grains deep, the core is thin (dem_core's own test holds a deeper bin to 0.5 %).
+    assert!((rho - 1536.0).abs() <= 0.02 * 1536.0, "{sandy}");
+    let text = std::fs::read_to_string(dir.join("sandy.txt")).unwrap();
+    assert!(text.lines().count() > 100, "saved bin too short");
+    let clay = run("clay", "clay.txt");
+    assert!(clay.contains("(as settled, no target)"), "{clay}");
+    let bad = twin()
+        .args(["bin", "--bulk-density=-5", "-o"])
+        .arg(dir.join("bad.txt"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("--bulk-density") && err.contains("positive"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
