@@ -99,6 +99,14 @@ impl RigArgs {
     }
 }
 
+/// A run's factor values for messages: `0.3, 0.175, 0.3`.
+fn natural_list(x: &[f64]) -> String {
+    x.iter()
+        .map(|v| format!("{v:.4}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 fn parse_factor(s: &str) -> Result<(String, f64, f64), String> {
     let (name, range) = s.split_once('=').ok_or_else(|| {
         format!("factor '{s}' must look like NAME=LOW:HIGH, e.g. friction=0.3:0.6")
@@ -260,8 +268,21 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         .collect();
     bar.finish_and_clear();
     let mut records = Vec::new();
+    let mut kept = Vec::new();
+    let mut dropped = Vec::new();
     for (i, (x, r)) in runs.iter().zip(results).enumerate() {
-        let r = r.with_context(|| format!("rig run {} at {x:?}", i + 1))?;
+        // A run whose heap cannot be measured (too flat for the rig at low friction) is left
+        // out rather than discarding the whole design's rig time.
+        let r = match r {
+            Ok(r) => r,
+            Err(e) => {
+                let why = format!("run {} at {}: {e:#}", i + 1, natural_list(x));
+                tracing::warn!("rig {why}; left out of the fit");
+                dropped.push(why);
+                continue;
+            }
+        };
+        kept.push(design.runs()[i].clone());
         records.push(RunRecord {
             run: i + 1,
             natural: x.clone(),
@@ -271,6 +292,16 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         });
     }
     let rig_time = t0.elapsed().as_secs_f64();
+    if kept.len() <= model.n_terms() {
+        bail!(
+            "only {} of {} rig runs could be measured, fewer than the quadratic model's {} terms + 1:\n  {}\nuse a larger rig (--particles, --tube-radius) or narrower factor ranges",
+            kept.len(),
+            runs.len(),
+            model.n_terms(),
+            dropped.join("\n  ")
+        );
+    }
+    let design = Design::new(design.factors().to_vec(), kept)?;
     let y: Vec<f64> = records.iter().map(|r| r.angle_deg).collect();
     let fit = rsm::fit(&design, &model, &y)?;
     let optimum = fit
@@ -319,6 +350,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         &check,
         rig_time,
         k >= 2,
+        &dropped,
     );
     std::fs::write(out.join("report.md"), &report)?;
     std::fs::write(
@@ -479,6 +511,7 @@ fn report(
     check: &LiftResult,
     secs: f64,
     plot: bool,
+    dropped: &[String],
 ) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Angle-of-repose calibration: {}\n", a.soil);
@@ -506,6 +539,13 @@ fn report(
                 .join(" | "),
             r.angle_deg,
             r.spread_deg
+        );
+    }
+    if !dropped.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nLeft out of the fit (no measurable heap):\n\n- {}",
+            dropped.join("\n- ")
         );
     }
     let _ = writeln!(s, "\n## ANOVA (partial sums of squares)\n");
