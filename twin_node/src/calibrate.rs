@@ -66,8 +66,9 @@ pub struct CalibrateArgs {
 /// The cylinder-lift rig's size, shared by `twin calibrate` and `twin repose`.
 #[derive(Args, Debug, Clone)]
 pub struct RigArgs {
-    /// Particles in the rig.
-    #[arg(long, default_value_t = 700)]
+    /// Particles in the rig. With fewer than ~2000 grains of 10 mm most heaps are too small
+    /// for an angle (a 700-grain Box–Behnken design measured 5 runs of 15).
+    #[arg(long, default_value_t = 2000)]
     particles: usize,
     /// Base particle radius, m (radii 0.5–1.5 of it). The default is the grain size of the
     /// soil bins and digging strips: the test must run at the size the soil is used at (at
@@ -75,7 +76,7 @@ pub struct RigArgs {
     #[arg(long, default_value_t = 0.01)]
     base_radius: f64,
     /// Tube radius, m.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.15)]
     tube_radius: f64,
     /// Lift speed, m/s.
     #[arg(long, default_value_t = 0.05)]
