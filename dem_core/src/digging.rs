@@ -297,7 +297,8 @@ impl FreshSoil {
             rest_tolerance: 1e-3,
             max_settle_s: spec.max_settle_s,
             crop: None,
-            press_friction: crate::soil_bin::DEFAULT_PRESS_FRICTION,
+            // The clay twin is calibrated on tiles packed by the full-friction loop.
+            compaction: crate::soil_bin::Compaction::FullFriction,
         }
         .generate(law, &table)?;
         let mut tile = Self::from_bin(&bin);

@@ -41,8 +41,28 @@ const DENSITY_TOLERANCE: f64 = 0.005;
 /// into the pressed volume and stay there (two presses, within 1 %).
 pub const DEFAULT_PRESS_FRICTION: f64 = 0.2;
 
-fn default_press_friction() -> f64 {
-    DEFAULT_PRESS_FRICTION
+/// How the lid compacts a bed to its target density.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Compaction {
+    /// The lid descends with every pair's sliding friction at `friction` × its own (restored
+    /// when it stops), aiming at the core's target; stops within 0.5 %.
+    LowFriction {
+        /// Fraction of each pair's friction while the lid descends, in (0, 1].
+        friction: f64,
+    },
+    /// The earlier loop: full friction, the whole column aimed at the target with a 1 %
+    /// overshoot, stopping within 1 %. The digging strips keep it: the clay twin's cohesion
+    /// and dimers are calibrated on tiles packed this way (`docs/calibration/clay.md`).
+    FullFriction,
+}
+
+impl Default for Compaction {
+    fn default() -> Self {
+        Compaction::LowFriction {
+            friction: DEFAULT_PRESS_FRICTION,
+        }
+    }
 }
 
 /// One layer of a bin.
@@ -82,11 +102,9 @@ pub struct SoilBinSpec {
     /// Plants inserted after one of the layers (the study: subsoil, plants, topsoil).
     #[serde(default)]
     pub crop: Option<CropLayer>,
-    /// Sliding friction of every pair while the lid descends, as a fraction of its own
-    /// (restored when it stops, so the bed settles with the soil's friction); 1 presses at full
-    /// friction.
-    #[serde(default = "default_press_friction")]
-    pub press_friction: f64,
+    /// How the lid compacts the bed.
+    #[serde(default)]
+    pub compaction: Compaction,
 }
 
 /// Bonded plants placed on the field grid between two layers.
@@ -126,7 +144,7 @@ impl Default for SoilBinSpec {
             rest_tolerance: 1e-3,
             max_settle_s: 1.5,
             crop: None,
-            press_friction: DEFAULT_PRESS_FRICTION,
+            compaction: Compaction::default(),
         }
     }
 }
@@ -244,12 +262,18 @@ impl SoilBinSpec {
                 "length, width and base radius must be positive and there must be a layer".into(),
             ));
         }
-        if !(self.press_friction > 0.0 && self.press_friction <= 1.0) {
-            return Err(BinError::Invalid(format!(
-                "press friction {} must be a fraction of the soil's friction in (0, 1]",
-                self.press_friction
-            )));
-        }
+        // (press friction, core aim, first overshoot, tolerance)
+        let (press_friction, core_aim, first_overshoot, tolerance) = match self.compaction {
+            Compaction::LowFriction { friction } => {
+                if !(friction > 0.0 && friction <= 1.0) {
+                    return Err(BinError::Invalid(format!(
+                        "press friction {friction} must be a fraction of the soil's friction in (0, 1]"
+                    )));
+                }
+                (friction, true, 0.0, DENSITY_TOLERANCE)
+            }
+            Compaction::FullFriction => (1.0, false, 0.01, 0.01),
+        };
         let dist = RadiusDistribution::Scaled {
             base: self.base_radius,
             scale: self.scale,
@@ -339,11 +363,11 @@ impl SoilBinSpec {
             // No overshoot at first: at press friction the grains stay about where the lid
             // leaves them. If the bed still springs back, the overshoot grows by each
             // attempt's remaining shortfall.
-            let mut overshoot: f64 = 0.0;
+            let mut overshoot: f64 = first_overshoot;
             let full_friction = pair_frictions(s.materials());
             for attempt in 0..COMPACTION_PRESSES {
                 bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface);
-                if bulk >= target * (1.0 - DENSITY_TOLERANCE) {
+                if bulk >= target * (1.0 - tolerance) {
                     break;
                 }
                 if attempt > 0 {
@@ -352,13 +376,17 @@ impl SoilBinSpec {
                     overshoot = (overshoot + (target - bulk) / target).min(0.05);
                 }
                 for &(a, b, mu) in &full_friction {
-                    s.set_pair_friction(a, b, mu * self.press_friction)?;
+                    s.set_pair_friction(a, b, mu * press_friction)?;
                 }
                 // Press to the height at which the core would have the target density, less
                 // the overshoot, then release. The core is denser than the whole column (floor
                 // and surface layers pack loosely), by a ratio read from the bed as it is.
                 let mass: f64 = s.particles.mass.iter().sum();
-                let core_to_column = (bulk * area * surface / mass).clamp(1.0, 1.2);
+                let core_to_column = if core_aim {
+                    (bulk * area * surface / mass).clamp(1.0, 1.2)
+                } else {
+                    1.0
+                };
                 let goal_h = mass * core_to_column / (target * area) * (1.0 - overshoot);
                 let lid = s.walls().len() - 1;
                 let z_lid = surface + 2.0 * r_max;

@@ -2,7 +2,7 @@
 
 use dem_core::contact::{ContactLaw, ElasticPlasticRolling, RollingModel};
 use dem_core::material::{Material, MaterialTable, PairCoefficients};
-use dem_core::soil_bin::{Layer, SoilBin, SoilBinSpec};
+use dem_core::soil_bin::{Compaction, Layer, SoilBin, SoilBinSpec};
 
 #[test]
 fn a_layered_bin_reaches_its_target_density_at_rest_and_reloads_identically() {
@@ -189,7 +189,9 @@ fn pressing_the_sandy_loam_at_lowered_friction_reaches_its_target() {
         }],
         base_radius: 0.01,
         target_bulk_density: Some(1536.0),
-        press_friction,
+        compaction: Compaction::LowFriction {
+            friction: press_friction,
+        },
         ..SoilBinSpec::default()
     };
     let bin = spec(0.2).generate(set.contact, &table).unwrap();

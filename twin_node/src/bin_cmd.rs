@@ -74,7 +74,9 @@ pub fn run(a: BinArgs) -> Result<()> {
         }],
         base_radius: a.base_radius,
         target_bulk_density: target,
-        press_friction: a.press_friction,
+        compaction: dem_core::soil_bin::Compaction::LowFriction {
+            friction: a.press_friction,
+        },
         seed: a.seed,
         ..SoilBinSpec::default()
     };
