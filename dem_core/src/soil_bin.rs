@@ -57,6 +57,44 @@ pub enum Compaction {
     FullFriction,
 }
 
+/// The press loop's settings that follow from a [`Compaction`].
+struct PressRule {
+    /// Fraction of each pair's friction while the lid descends.
+    friction: f64,
+    /// Aim the lid at the core's target (else the whole column's).
+    aim_core: bool,
+    /// Overshoot of the first press, as a fraction of the target height.
+    first_overshoot: f64,
+    /// A bed this close under its target needs no further press.
+    tolerance: f64,
+}
+
+impl Compaction {
+    fn rule(self) -> Result<PressRule, BinError> {
+        Ok(match self {
+            Compaction::LowFriction { friction } => {
+                if !(friction > 0.0 && friction <= 1.0) {
+                    return Err(BinError::Invalid(format!(
+                        "press friction {friction} must be a fraction of the soil's friction in (0, 1]"
+                    )));
+                }
+                PressRule {
+                    friction,
+                    aim_core: true,
+                    first_overshoot: 0.0,
+                    tolerance: DENSITY_TOLERANCE,
+                }
+            }
+            Compaction::FullFriction => PressRule {
+                friction: 1.0,
+                aim_core: false,
+                first_overshoot: 0.01,
+                tolerance: 0.01,
+            },
+        })
+    }
+}
+
 impl Default for Compaction {
     fn default() -> Self {
         Compaction::LowFriction {
@@ -262,18 +300,15 @@ impl SoilBinSpec {
                 "length, width and base radius must be positive and there must be a layer".into(),
             ));
         }
-        // (press friction, core aim, first overshoot, tolerance)
-        let (press_friction, core_aim, first_overshoot, tolerance) = match self.compaction {
-            Compaction::LowFriction { friction } => {
-                if !(friction > 0.0 && friction <= 1.0) {
-                    return Err(BinError::Invalid(format!(
-                        "press friction {friction} must be a fraction of the soil's friction in (0, 1]"
-                    )));
-                }
-                (friction, true, 0.0, DENSITY_TOLERANCE)
-            }
-            Compaction::FullFriction => (1.0, false, 0.01, 0.01),
-        };
+        if let Some(rho) = self
+            .target_bulk_density
+            .filter(|r| !(r.is_finite() && *r > 0.0))
+        {
+            return Err(BinError::Invalid(format!(
+                "target bulk density {rho} must be a positive density in kg/m³ (or none: as settled)"
+            )));
+        }
+        let rule = self.compaction.rule()?;
         let dist = RadiusDistribution::Scaled {
             base: self.base_radius,
             scale: self.scale,
@@ -363,11 +398,11 @@ impl SoilBinSpec {
             // No overshoot at first: at press friction the grains stay about where the lid
             // leaves them. If the bed still springs back, the overshoot grows by each
             // attempt's remaining shortfall.
-            let mut overshoot: f64 = first_overshoot;
+            let mut overshoot = rule.first_overshoot;
             let full_friction = pair_frictions(s.materials());
             for attempt in 0..COMPACTION_PRESSES {
                 bulk = core_density(&s, area, 0.1 * surface, 0.8 * surface);
-                if bulk >= target * (1.0 - tolerance) {
+                if bulk >= target * (1.0 - rule.tolerance) {
                     break;
                 }
                 if attempt > 0 {
@@ -376,13 +411,13 @@ impl SoilBinSpec {
                     overshoot = (overshoot + (target - bulk) / target).min(0.05);
                 }
                 for &(a, b, mu) in &full_friction {
-                    s.set_pair_friction(a, b, mu * press_friction)?;
+                    s.set_pair_friction(a, b, mu * rule.friction)?;
                 }
                 // Press to the height at which the core would have the target density, less
                 // the overshoot, then release. The core is denser than the whole column (floor
                 // and surface layers pack loosely), by a ratio read from the bed as it is.
                 let mass: f64 = s.particles.mass.iter().sum();
-                let core_to_column = if core_aim {
+                let core_to_column = if rule.aim_core {
                     (bulk * area * surface / mass).clamp(1.0, 1.2)
                 } else {
                     1.0

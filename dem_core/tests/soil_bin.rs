@@ -208,4 +208,15 @@ fn pressing_the_sandy_loam_at_lowered_friction_reaches_its_target() {
         err.contains("press friction") && err.contains("(0, 1]"),
         "{err}"
     );
+    let err = SoilBinSpec {
+        target_bulk_density: Some(f64::NAN),
+        ..spec(0.2)
+    }
+    .generate(set.contact, &table)
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("target bulk density") && err.contains("positive"),
+        "{err}"
+    );
 }

@@ -100,12 +100,12 @@ impl RigArgs {
     }
 }
 
-/// A run's factor values for messages: `0.3, 0.175, 0.3`.
-fn natural_list(x: &[f64]) -> String {
+/// A run's factor values to four decimals, joined by `sep`.
+fn natural_list(x: &[f64], sep: &str) -> String {
     x.iter()
         .map(|v| format!("{v:.4}"))
         .collect::<Vec<_>>()
-        .join(", ")
+        .join(sep)
 }
 
 fn parse_factor(s: &str) -> Result<(String, f64, f64), String> {
@@ -277,7 +277,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         let r = match r {
             Ok(r) => r,
             Err(e) => {
-                let why = format!("run {} at {}: {e:#}", i + 1, natural_list(x));
+                let why = format!("run {} at {}: {e:#}", i + 1, natural_list(x, ", "));
                 tracing::warn!("rig {why}; left out of the fit");
                 dropped.push(why);
                 continue;
@@ -533,11 +533,7 @@ fn report(
             s,
             "| {} | {} | {:.2} | {:.2} |",
             r.run,
-            r.natural
-                .iter()
-                .map(|v| format!("{v:.4}"))
-                .collect::<Vec<_>>()
-                .join(" | "),
+            natural_list(&r.natural, " | "),
             r.angle_deg,
             r.spread_deg
         );
