@@ -14,7 +14,7 @@ use crate::material::{Material, MaterialTable, PairEntry};
 use crate::motion::{PrescribedMotion, TimeFunction, Translation};
 use crate::packing::{random_box, RadiusDistribution};
 use crate::shapes::open_cylinder;
-use crate::simulation::{SimError, SimulationBuilder, TimeStep};
+use crate::simulation::{RestMeasure, SimError, SimulationBuilder, TimeStep};
 use crate::wall::Wall;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -156,10 +156,17 @@ pub struct CylinderLift {
     pub radius: RadiusDistribution,
     /// Random seed of the fill.
     pub seed: u64,
-    /// Settling time before the lift, s.
+    /// Longest time the fill may take to come to rest before the lift, s.
     pub settle_s: f64,
-    /// Time allowed after the tube has cleared the heap, s.
+    /// Longest time the heap may take to come to rest after the tube has cleared it, s.
     pub rest_s: f64,
+    /// At rest when the kinetic energy per grain is below this fraction of m g r.
+    #[serde(default = "default_rest_tolerance")]
+    pub rest_tolerance: f64,
+}
+
+fn default_rest_tolerance() -> f64 {
+    1e-3
 }
 
 impl Default for CylinderLift {
@@ -174,8 +181,9 @@ impl Default for CylinderLift {
                 scale: [0.5, 1.5],
             },
             seed: 1,
-            settle_s: 0.4,
-            rest_s: 0.5,
+            settle_s: 3.0,
+            rest_s: 1.0,
+            rest_tolerance: default_rest_tolerance(),
         }
     }
 }
@@ -239,20 +247,6 @@ impl CylinderLift {
         )
         .map_err(|e| LiftError::Invalid(format!("filling the tube: {e}")))?;
         let table = MaterialTable::new(vec![soil, wall], pairs).map_err(SimError::from)?;
-        let lift_start = self.settle_s;
-        let motion = PrescribedMotion {
-            pivot: [0.0; 3],
-            translation: vec![Translation {
-                direction: [0.0, 0.0, 1.0],
-                functions: vec![TimeFunction::Ramp {
-                    t_start: lift_start,
-                    t_end: lift_start + 1e-3,
-                    from: 0.0,
-                    to: self.lift_speed,
-                }],
-            }],
-            rotation: None,
-        };
         let tube = open_cylinder(Vec3::zeros(), rc, h, 48, 3)
             .map_err(|e| LiftError::Invalid(e.to_string()))?;
         let span = 6.0 * rc + h;
@@ -263,21 +257,76 @@ impl CylinderLift {
         };
         let mut sim = SimulationBuilder::new(table, law, domain)
             .time_step(TimeStep::RayleighFraction(0.2))
+            // The fastest impact is that of a grain falling the fill's height.
+            .impact_velocity((2.0 * 9.81 * h).sqrt())
             .particles(fill)
             .wall(Wall::plane("floor", Vec3::zeros(), Vec3::z(), 1))
-            .wall(Wall::mesh("tube", tube, 1, Some(Box::new(motion))))
+            .wall(Wall::mesh("tube", tube, 1, None))
             .build()?;
-        // Settle, then lift only until the tube's rim clears the settled fill.
-        let settle_steps = (lift_start / sim.dt()).ceil() as u64;
-        sim.run(settle_steps)?;
-        let p = &sim.particles;
-        let z_top = (0..p.len())
-            .map(|k| p.pos[k].z + p.radius[k])
+        const TUBE: usize = 1;
+        // The fill rains from up to `h` (about 1.4 m for the default 2000-grain rig): the lift
+        // starts only once it is at rest, else the tube would rise over falling grains and the
+        // rig would lift for the height of a fill still in the air.
+        let at_rest = sim.settle(
+            RestMeasure::Translational,
+            self.rest_tolerance,
+            self.settle_s,
+        )?;
+        if !at_rest {
+            tracing::warn!(
+                "the rig's fill was still moving after {} s; lifting anyway",
+                self.settle_s
+            );
+        }
+        let t_lift = sim.time();
+        sim.set_wall_kinematics(
+            TUBE,
+            Some(Box::new(PrescribedMotion {
+                pivot: [0.0; 3],
+                translation: vec![Translation {
+                    direction: [0.0, 0.0, 1.0],
+                    functions: vec![TimeFunction::Ramp {
+                        t_start: t_lift,
+                        t_end: t_lift + 1e-3,
+                        from: 0.0,
+                        to: self.lift_speed,
+                    }],
+                }],
+                rotation: None,
+            })),
+        );
+        // Lift until the rim clears the soil inside the tube's footprint, leaving out grains
+        // that rise with the tube (cohesive soil hanging on its wall). The fill's top bounds it.
+        let z_top = (0..sim.particles.len())
+            .map(|k| sim.particles.pos[k].z + sim.particles.radius[k])
             .fold(0.0, f64::max);
-        let lift_time = (z_top + 2.0 * r_max) / self.lift_speed;
-        let more = ((lift_time + self.rest_s) / sim.dt()).ceil() as u64;
-        sim.run(more)?;
-        let steps = settle_steps + more;
+        let lift_max = (z_top + 2.0 * r_max) / self.lift_speed;
+        let chunk = ((0.02 / sim.dt()).ceil() as u64).max(1);
+        while sim.time() - t_lift < lift_max {
+            sim.run(chunk)?;
+            let rim = sim.walls()[TUBE].state().origin.z;
+            let p = &sim.particles;
+            let top = (0..p.len())
+                .filter(|&k| {
+                    p.vel[k].z < 0.5 * self.lift_speed
+                        && p.pos[k].x.powi(2) + p.pos[k].y.powi(2) < rc * rc
+                })
+                .map(|k| p.pos[k].z + p.radius[k])
+                .fold(0.0, f64::max);
+            if rim > top {
+                break;
+            }
+        }
+        let lifted_s = sim.time() - t_lift;
+        sim.settle(RestMeasure::Translational, self.rest_tolerance, self.rest_s)?;
+        tracing::debug!(
+            settled_s = t_lift,
+            z_top,
+            lifted_s,
+            rested_s = sim.time() - t_lift - lifted_s,
+            "rig run"
+        );
+        let steps = sim.steps();
         let p = &sim.particles;
         // Grains that rolled far away, or that cling to the lifted tube (cohesive soils), are
         // not part of the heap: keep those below the tube's rim.

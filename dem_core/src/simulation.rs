@@ -574,6 +574,17 @@ pub struct Simulation {
     shares_stale: bool,
 }
 
+/// What [`Simulation::settle`] counts as motion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RestMeasure {
+    /// Translational and rotational kinetic energy.
+    Kinetic,
+    /// Translational kinetic energy only. No contact part resists twisting (spin about the
+    /// contact normal), so a grain held by adhesion to one partner can spin on for seconds
+    /// without moving: where only positions matter, judge rest by translation.
+    Translational,
+}
+
 impl Simulation {
     /// Time step, s.
     pub fn dt(&self) -> f64 {
@@ -851,6 +862,33 @@ impl Simulation {
     /// bits either way; this is for tests and benchmarks.
     pub fn set_one_pass(&mut self, one_pass: Option<bool>) {
         self.one_pass = one_pass;
+    }
+
+    /// Runs until the `measure`d energy per particle is below `tol` · m g r of the mean grain,
+    /// judged every 0.01 s after a first 0.05 s, or until `max_s` more seconds have passed.
+    /// Returns whether the particles came to rest.
+    pub fn settle(&mut self, measure: RestMeasure, tol: f64, max_s: f64) -> Result<bool, SimError> {
+        let p = &self.particles;
+        let n = p.len().max(1) as f64;
+        let m = p.mass.iter().sum::<f64>() / n;
+        let r = p.radius.iter().sum::<f64>() / n;
+        let limit = tol * m * self.gravity.norm().max(1e-9) * r * n;
+        let t_end = self.time + max_s;
+        let chunk = ((0.01 / self.dt).ceil() as u64).max(1);
+        // Let motion start before judging rest.
+        self.run(chunk * 5)?;
+        while self.time < t_end {
+            self.run(chunk)?;
+            let e = self.energy();
+            let moving = match measure {
+                RestMeasure::Kinetic => e.translational + e.rotational,
+                RestMeasure::Translational => e.translational,
+            };
+            if moving < limit {
+                return Ok(true);
+            }
+        }
+        Ok(false)
     }
 
     /// Takes `n` steps.

@@ -20,7 +20,7 @@ use crate::material::MaterialTable;
 use crate::motion::LinearSegment;
 use crate::packing::{random_box, RadiusDistribution};
 use crate::particles::ParticleInit;
-use crate::simulation::{SimError, Simulation, SimulationBuilder, TimeStep};
+use crate::simulation::{RestMeasure, SimError, Simulation, SimulationBuilder, TimeStep};
 use crate::wall::Wall;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -265,27 +265,6 @@ fn pair_frictions(t: &MaterialTable) -> Vec<(u16, u16, f64)> {
         .collect()
 }
 
-/// Runs until the kinetic energy per particle is below `tol` · m g r (or `max_s` passes).
-fn settle(sim: &mut Simulation, tol: f64, max_s: f64) -> Result<(), SimError> {
-    let p = &sim.particles;
-    let n = p.len().max(1) as f64;
-    let m = p.mass.iter().sum::<f64>() / n;
-    let r = p.radius.iter().sum::<f64>() / n;
-    let limit = tol * m * 9.81 * r * n;
-    let t_end = sim.time() + max_s;
-    let chunk = ((0.01 / sim.dt()).ceil() as u64).max(1);
-    // Let motion start before judging rest.
-    sim.run(chunk * 5)?;
-    while sim.time() < t_end {
-        sim.run(chunk)?;
-        let e = sim.energy();
-        if e.translational + e.rotational < limit {
-            break;
-        }
-    }
-    Ok(())
-}
-
 impl SoilBinSpec {
     /// Generates the bin with this contact law and materials.
     pub fn generate(
@@ -381,7 +360,7 @@ impl SoilBinSpec {
                 .builder(law, materials, domain, height, &bonds)
                 .particles(particles.clone())
                 .build()?;
-            settle(&mut s, self.rest_tolerance, self.max_settle_s)?;
+            s.settle(RestMeasure::Kinetic, self.rest_tolerance, self.max_settle_s)?;
             surface = surface_height(
                 &s,
                 [0.0, 0.0],
@@ -472,7 +451,7 @@ impl SoilBinSpec {
                         velocity: Vec3::zeros(),
                     })),
                 );
-                settle(&mut s, self.rest_tolerance, self.max_settle_s)?;
+                s.settle(RestMeasure::Kinetic, self.rest_tolerance, self.max_settle_s)?;
                 surface = surface_height(
                     &s,
                     [0.0, 0.0],
@@ -556,7 +535,7 @@ impl SoilBinSpec {
             .builder(law, materials, domain, height, bonds)
             .particles(kept)
             .build()?;
-        settle(&mut next, self.rest_tolerance, self.max_settle_s)?;
+        next.settle(RestMeasure::Kinetic, self.rest_tolerance, self.max_settle_s)?;
         Ok(next)
     }
 

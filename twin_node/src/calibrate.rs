@@ -29,9 +29,13 @@ enum DesignKind {
 /// Options of `twin calibrate`.
 #[derive(Args, Debug)]
 pub struct CalibrateArgs {
-    /// Soil material set to calibrate (sandy-loam; clay once its cohesive parts exist).
+    /// Soil material set to calibrate (sandy-loam or clay).
     #[arg(long, default_value = "sandy-loam")]
     soil: String,
+    /// Start from this material-set file instead of the shipped `--soil` set (e.g. the
+    /// `calibrated_material.toml` of an earlier calibration).
+    #[arg(long)]
+    material: Option<PathBuf>,
     /// Experimental design (the study: I-optimal for sandy loam, Box–Behnken for clay).
     #[arg(long, value_enum, default_value_t = DesignKind::BoxBehnken)]
     design: DesignKind,
@@ -66,8 +70,9 @@ pub struct CalibrateArgs {
 /// The cylinder-lift rig's size, shared by `twin calibrate` and `twin repose`.
 #[derive(Args, Debug, Clone)]
 pub struct RigArgs {
-    /// Particles in the rig. With fewer than ~2000 grains of 10 mm most heaps are too small
-    /// for an angle (a 700-grain Box–Behnken design measured 5 runs of 15).
+    /// Particles in the rig. Heaps of a few hundred grains of 10 mm come out flatter than
+    /// large ones (600 grains in a 0.08 m tube: 17.6° where 2000 in 0.15 m give ~25°), and
+    /// 300 are too few to measure: calibrate at the default, test the workflow on less.
     #[arg(long, default_value_t = 2000)]
     particles: usize,
     /// Base particle radius, m (radii 0.5–1.5 of it). The default is the grain size of the
@@ -98,6 +103,17 @@ impl RigArgs {
             ..CylinderLift::default()
         }
     }
+}
+
+/// The fill seed of each run. Every run fills the tube alike (common random numbers: the
+/// differences between runs are the parameters' doing), except replicates: a repeated point
+/// with the same fill would repeat its angle exactly and report zero pure error, so the k-th
+/// replicate of a point gets `seed + k`.
+fn fill_seeds(runs: &[Vec<f64>], seed: u64) -> Vec<u64> {
+    runs.iter()
+        .enumerate()
+        .map(|(i, x)| seed + runs[..i].iter().filter(|y| *y == x).count() as u64)
+        .collect()
 }
 
 /// A run's factor values to four decimals, joined by `sep`.
@@ -189,14 +205,18 @@ fn apply(set: &mut MaterialSet, name: &str, value: f64) -> Result<()> {
 struct RunRecord {
     run: usize,
     natural: Vec<f64>,
+    /// Fill seed: the design's seed, plus k for the k-th replicate of a point.
+    seed: u64,
     angle_deg: f64,
     spread_deg: f64,
     height_m: f64,
 }
 
 /// Entry point of `twin calibrate`.
-pub fn run(a: CalibrateArgs) -> Result<()> {
-    let base = MaterialSet::builtin(&a.soil)?;
+pub fn run(mut a: CalibrateArgs) -> Result<()> {
+    let base = soil_set(&a.soil, a.material.as_deref())?;
+    // Outputs are named after the set calibrated, which a --material file names.
+    a.soil = base.name.clone();
     let factors_spec = if a.factors.is_empty() {
         vec![
             ("friction".to_string(), 0.3, 0.6),
@@ -244,6 +264,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let rig = a.rig.rig(a.seed);
     let runs = design.natural_runs();
+    let seeds = fill_seeds(&runs, a.seed);
     tracing::info!(
         "{} runs of the cylinder-lift rig ({} particles each) over {k} factors",
         runs.len(),
@@ -261,7 +282,12 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let results: Vec<Result<LiftResult>> = runs
         .par_iter()
-        .map(|x| {
+        .zip(&seeds)
+        .map(|(x, &seed)| {
+            let rig = CylinderLift {
+                seed,
+                ..rig.clone()
+            };
             let r = run_rig(&base, &factors_spec, x, &rig);
             bar.inc(1);
             r
@@ -287,6 +313,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         records.push(RunRecord {
             run: i + 1,
             natural: x.clone(),
+            seed: seeds[i],
             angle_deg: r.angle.angle_deg,
             spread_deg: r.angle.spread_deg,
             height_m: r.angle.height_m,
@@ -318,12 +345,18 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     let mut csv = csv::Writer::from_path(out.join("design.csv"))?;
     let mut header: Vec<String> = vec!["run".into()];
     header.extend(factors_spec.iter().map(|f| f.0.clone()));
-    header.extend(["angle_deg".into(), "spread_deg".into(), "height_m".into()]);
+    header.extend([
+        "seed".into(),
+        "angle_deg".into(),
+        "spread_deg".into(),
+        "height_m".into(),
+    ]);
     csv.write_record(&header)?;
     for r in &records {
         let mut row = vec![r.run.to_string()];
         row.extend(r.natural.iter().map(|v| format!("{v:.6}")));
         row.extend([
+            r.seed.to_string(),
             format!("{:.4}", r.angle_deg),
             format!("{:.4}", r.spread_deg),
             format!("{:.5}", r.height_m),
@@ -382,6 +415,24 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     );
     println!("report: {}", out.join("report.md").display());
     Ok(())
+}
+
+/// The shipped set `soil`, or the material-set file `material` when one is given.
+fn soil_set(soil: &str, material: Option<&std::path::Path>) -> Result<MaterialSet> {
+    let Some(path) = material else {
+        return Ok(MaterialSet::builtin(soil)?);
+    };
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading the material file {}", path.display()))?;
+    let set = MaterialSet::from_toml(&text).with_context(|| {
+        format!(
+            "{} is not a material set (write one with `twin calibrate`, or start from dem_core/materials/)",
+            path.display()
+        )
+    })?;
+    set.table()
+        .with_context(|| format!("the materials of {}", path.display()))?;
+    Ok(set)
 }
 
 fn run_rig(
@@ -521,19 +572,20 @@ fn report(
     let _ = writeln!(s, "## Runs\n");
     let _ = writeln!(
         s,
-        "| run | {} | angle (°) | sector spread (°) |",
+        "| run | {} | fill seed | angle (°) | sector spread (°) |",
         spec.iter()
             .map(|f| f.0.as_str())
             .collect::<Vec<_>>()
             .join(" | ")
     );
-    let _ = writeln!(s, "|{}", "---|".repeat(spec.len() + 3));
+    let _ = writeln!(s, "|{}", "---|".repeat(spec.len() + 4));
     for r in runs {
         let _ = writeln!(
             s,
-            "| {} | {} | {:.2} | {:.2} |",
+            "| {} | {} | {} | {:.2} | {:.2} |",
             r.run,
             natural_list(&r.natural, " | "),
+            r.seed,
             r.angle_deg,
             r.spread_deg
         );
@@ -589,7 +641,8 @@ fn report(
     for ((n, lo, hi), v) in spec.iter().zip(&opt.natural) {
         let _ = writeln!(s, "- {n} = {v:.4} (range {lo}–{hi})");
     }
-    let _ = writeln!(s, "- predicted angle {:.2}°; **rig check at the optimum: {:.2}° ± {:.2}°** (new fill, same seed)\n", opt.prediction, check.angle.angle_deg, check.angle.spread_deg);
+    let _ = writeln!(s, "- predicted angle {:.2}°; **rig check at the optimum: {:.2}°** (one run, fill seed {}, sector spread {:.2}°)\n", opt.prediction, check.angle.angle_deg, a.seed, check.angle.spread_deg);
+    let _ = writeln!(s, "One fill's angle varies from the next by a few degrees: check the calibrated set over several fills with `twin repose --material calibrated_material.toml --seeds 8`.\n");
     let _ = writeln!(s, "Angle of repose cannot identify restitution and many (μ, μ_r) pairs give the same angle: pair this test with a second one (shear box, penetration) before trusting both values.\n");
     if plot {
         let _ = writeln!(s, "![response surface](response_surface.svg)\n");
@@ -604,6 +657,18 @@ fn report(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn replicates_fill_the_tube_with_their_own_seed() {
+        let runs = vec![
+            vec![0.0, 0.1],
+            vec![0.5, 0.2],
+            vec![0.5, 0.2],
+            vec![1.0, 0.3],
+            vec![0.5, 0.2],
+        ];
+        assert_eq!(fill_seeds(&runs, 7), vec![7, 7, 8, 7, 9]);
+    }
 
     #[test]
     fn factors_parse_and_set_the_named_parameter() {
@@ -644,6 +709,10 @@ pub struct ReposeArgs {
     /// Soil material set (sandy-loam or clay), at its shipped parameters unless `--set`.
     #[arg(long, default_value = "sandy-loam")]
     soil: String,
+    /// A material-set file instead of the shipped `--soil` set, e.g. the
+    /// `calibrated_material.toml` that `twin calibrate` wrote, to check it over several fills.
+    #[arg(long)]
+    material: Option<PathBuf>,
     /// A parameter as NAME=VALUE (repeat), with the factor names of `twin calibrate`.
     #[arg(long = "set", value_parser = parse_setting)]
     settings: Vec<(String, f64)>,
@@ -701,7 +770,7 @@ pub fn repose(a: ReposeArgs) -> Result<()> {
     if a.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    let base = MaterialSet::builtin(&a.soil)?;
+    let base = soil_set(&a.soil, a.material.as_deref())?;
     // Fail on a bad name or value before minutes of rig time.
     let set = configured(&base, &a.settings)?;
     set.table()?;
@@ -734,7 +803,7 @@ pub fn repose(a: ReposeArgs) -> Result<()> {
         f64::NAN
     };
     let rep = ReposeReport {
-        soil: a.soil.clone(),
+        soil: base.name.clone(),
         settings: a.settings.clone(),
         particles: a.rig.particles,
         base_radius_m: a.rig.base_radius,

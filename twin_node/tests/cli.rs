@@ -165,6 +165,83 @@ fn repose_reports_each_fill_and_their_mean_and_rejects_unknown_settings() {
         err.contains("wall_glue") && err.contains("wall_cohesion"),
         "{err}"
     );
+    let not_a_set =
+        std::env::temp_dir().join(format!("twin-not-a-set-{}.toml", std::process::id()));
+    std::fs::write(&not_a_set, "name = \"loam\"\nfriction = 0.4\n").unwrap();
+    let bad = twin()
+        .args(["repose", "--material", not_a_set.to_str().unwrap()])
+        .output()
+        .unwrap();
+    std::fs::remove_file(&not_a_set).unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("is not a material set") && err.contains("twin-not-a-set"),
+        "{err}"
+    );
+}
+
+#[test]
+fn calibrate_runs_a_small_design_end_to_end_and_writes_a_loadable_material() {
+    let dir = std::env::temp_dir().join(format!("twin-calibrate-{}", std::process::id()));
+    let out = succeed(twin().args([
+        "calibrate",
+        "--soil",
+        "sandy-loam",
+        "--design",
+        "i-optimal",
+        "--runs",
+        "4",
+        "--factor",
+        "wall_cohesion=0:1",
+        "--target",
+        "20",
+        "--particles",
+        "400",
+        "--tube-radius",
+        "0.08",
+        "--quiet",
+        "-o",
+        dir.to_str().unwrap(),
+    ]));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("wall_cohesion = "), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 4, "every run of the design measured: {runs:?}");
+    let angle_at = |wc: f64| {
+        runs.iter()
+            .filter(|r| (r["natural"][0].as_f64().unwrap() - wc).abs() < 1e-9)
+            .map(|r| r["angle_deg"].as_f64().unwrap())
+            .next()
+            .unwrap_or_else(|| panic!("no run at wall_cohesion = {wc}: {runs:?}"))
+    };
+    // Soil that sticks to the steel tube rises with it and steepens the heap.
+    assert!(angle_at(1.0) > angle_at(0.0), "{runs:?}");
+    let optimum = summary["optimum"][0][1].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&optimum), "{optimum}");
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for needle in [
+        "## ANOVA",
+        "| F | p |",
+        "adjusted R² = ",
+        "## Optimum toward 20.00°",
+    ] {
+        assert!(report.contains(needle), "report lacks {needle}:\n{report}");
+    }
+    // The calibrated material is a material set `twin` reads, with the optimum in it.
+    let toml = std::fs::read_to_string(dir.join("calibrated_material.toml")).unwrap();
+    let set = dem_core::soils::MaterialSet::from_toml(&toml).unwrap();
+    let steel = set
+        .pairs
+        .iter()
+        .find(|e| {
+            e.materials.contains(&"soil".to_string()) && e.materials.contains(&"steel".to_string())
+        })
+        .unwrap();
+    assert!((steel.coefficients.cohesion_scale - optimum).abs() < 1e-6);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
