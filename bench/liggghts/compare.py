@@ -2,10 +2,14 @@
 """Parse the LIGGGHTS benchmark logs written by run.sh and compare them with
 dem_core's `twin bench --format json` output (stdlib only).
 
-usage: compare.py --outdir OUT [--dem-json FILE] [--json-out FILE]
+usage: compare.py --outdir OUT [--dem-json FILE] [--json-out FILE] [--physics-only]
 
-OUT holds log.<case>_<rolling>_np<N>_rep<k> (timing runs), log.long_B_<rolling>_np2 and
-force.long_B_<rolling>_np2.txt (12,500-step physics run), maxrss_kb.<tag> (optional).
+OUT holds log.<case>_<rolling>_np<N>_rep<k> (timing runs), log.long_B_<rolling>_np<N> and
+force.long_B_<rolling>_np<N>.txt (12,500-step physics run), maxrss_kb.<tag> (optional).
+With run.sh's PHYSICS_SEEDS > 1 the physics runs are log/force.long_B_<rolling>_np<N>_seed<k>
+(realisation k of the bed, as `twin bench --physics-seeds`); they are then compared seed by
+seed with dem_core's fx_seeds_n / fz_seeds_n, and as means over the seeds +- standard error.
+--physics-only: ignore the timing logs (run.sh --physics-only) and print only the forces.
 """
 import argparse
 import glob
@@ -25,6 +29,8 @@ CLEAN = 0.10          # a timing run is "clean" if others used < 10 % of all CPU
 LOOP_RE = re.compile(r"^Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 SPLIT_RE = re.compile(r"^(Pair|Neigh|Comm|Outpt|Modify|Other)\s+time \(%\) = ([0-9.eE+-]+) \(([0-9.eE+-]+)\)")
 TAG_RE = re.compile(r"^log\.([AB])_(\w+?)_np(\d+)_rep(\d+)$")
+FORCE_RE = re.compile(r"^force\.long_B_(\w+?)_np(\d+)(?:_seed(\d+))?\.txt$")
+WITHIN = 0.15         # case-B physics criterion: |dem/LIGGGHTS - 1| <= 15 %
 
 
 def parse_log(path):
@@ -145,6 +151,126 @@ def force_stats(rows):
     return st
 
 
+def collect_forces(outdir):
+    """The long case-B runs: [dict(rolling, ranks, seed (None: no seed suffix), file, stats,
+    atoms)] sorted by rolling, seed."""
+    out = []
+    for p in glob.glob(os.path.join(outdir, "force.long_B_*_np*.txt")):
+        m = FORCE_RE.match(os.path.basename(p))
+        if not m:
+            continue
+        rolling, np_, seed = m.group(1), int(m.group(2)), m.group(3)
+        seed = int(seed) if seed is not None else None
+        d = dict(rolling=rolling, ranks=np_, seed=seed, file=os.path.basename(p),
+                 stats=force_stats(read_force(p)), atoms=None, loop_s=None)
+        log = os.path.join(outdir, "log." + os.path.basename(p)[len("force."):-len(".txt")])
+        try:
+            lg = parse_log(log)
+            d["atoms"], d["loop_s"] = lg.get("atoms_after_delete", lg.get("atoms")), lg["loop_s"]
+        except (OSError, ValueError):
+            pass
+        out.append(d)
+    out.sort(key=lambda d: (d["rolling"], -1 if d["seed"] is None else d["seed"], d["ranks"]))
+    return out
+
+
+def mean_se(xs):
+    """Mean and standard error of the mean (sample sd / sqrt(n); None for n < 2)."""
+    xs = [x for x in xs if x is not None]
+    if not xs:
+        return None, None
+    m = statistics.fmean(xs)
+    return m, (statistics.stdev(xs) / math.sqrt(len(xs)) if len(xs) > 1 else None)
+
+
+def ratio_se(md, sd, ml, sl):
+    """md/ml and its first-order standard error, the two means taken as independent."""
+    if md is None or not ml:
+        return None, None
+    r = md / ml
+    if sd is None or sl is None or md == 0:
+        return r, None
+    return r, abs(r) * math.sqrt((sd / md) ** 2 + (sl / ml) ** 2)
+
+
+def verdict(r, se):
+    if r is None:
+        return "n/a"
+    ok = abs(r - 1.0) <= WITHIN + 1e-12
+    txt = "yes" if ok else "NO"
+    if se is not None:
+        lo, hi = r - se, r + se
+        inside = lambda x: abs(x - 1.0) <= WITHIN
+        if inside(lo) != inside(hi) or (lo < 1 - WITHIN and hi > 1 + WITHIN):
+            txt += " (the +-1 SE range %.2f-%.2f straddles the %d %% bound)" % (lo, hi, 100 * WITHIN)
+    return txt
+
+
+def print_seed_comparison(rolling, r, lig):
+    """Paired per-seed table of dem_core (fx_seeds_n / fz_seeds_n, or the single mean as
+    seed 0) vs LIGGGHTS (force.long_B_<rolling>_np<N>_seed<k>), then means +- SE."""
+    dfx = r.get("fx_seeds_n") or ([r["mean_fx_n"]] if r.get("mean_fx_n") is not None else [])
+    dfz = r.get("fz_seeds_n") or ([r["mean_fz_n"]] if r.get("mean_fz_n") is not None else [])
+    lseeds = {d["seed"]: d for d in lig}
+    n = max(len(dfx), max(lseeds) + 1 if lseeds else 0)
+    ranks = sorted({d["ranks"] for d in lig})
+    print("\nCase B blade force per realisation (seed) of the bed, %s, mean over t = %.1f-%.1f s (N)"
+          % (rolling, T0, T1))
+    print("(seed k: dem_core `--physics-seeds` realisation k, LIGGGHTS from `xyzr2data.py"
+          " --perturb-seed k`: the same initial positions; LIGGGHTS at %s MPI rank(s))"
+          % "/".join(map(str, ranks)))
+    print("%4s %9s %9s %9s %9s %8s %8s %9s" % (
+        "seed", "dem Fx", "LIG Fx", "dem Fz", "LIG Fz", "Fx d/L", "Fz d/L", "LIG atoms"))
+    pfx, pfz = [], []
+    lfx_all, lfz_all = [], []
+    for k in range(n):
+        dx = dfx[k] if k < len(dfx) else None
+        dz = dfz[k] if k < len(dfz) else None
+        st = lseeds[k]["stats"] if k in lseeds else {}
+        lx, lz = st.get("mean_fx"), st.get("mean_fz")
+        if k in lseeds:
+            lfx_all.append(lx)
+            lfz_all.append(lz)
+        rx = dx / lx if (dx is not None and lx) else None
+        rz = dz / lz if (dz is not None and lz) else None
+        if rx is not None:
+            pfx.append(rx)
+        if rz is not None:
+            pfz.append(rz)
+        print("%4d %9s %9s %9s %9s %8s %8s %9s" % (
+            k, fmt(dx, "%.2f"), fmt(lx, "%.2f"), fmt(dz, "%.2f"), fmt(lz, "%.2f"),
+            fmt(rx, "%.3f"), fmt(rz, "%.3f"),
+            lseeds[k]["atoms"] if k in lseeds and lseeds[k]["atoms"] is not None else "n/a"))
+    if len(dfx) != len(lseeds):
+        print("note: dem_core has %d realisations, LIGGGHTS %d; the means use each code's own"
+              % (len(dfx), len(lseeds)))
+    res = {}
+    print("mean +- standard error over the seeds (sample sd / sqrt(n)):")
+    for name, d, l in (("Fx", dfx, lfx_all), ("Fz", dfz, lfz_all)):
+        md, sd = mean_se(d)
+        ml, sl = mean_se(l)
+        print("  %s  dem_core %s +- %s N (n = %d)   LIGGGHTS %s +- %s N (n = %d)" % (
+            name, fmt(md, "%.2f"), fmt(sd, "%.2f"), len([x for x in d if x is not None]),
+            fmt(ml, "%.2f"), fmt(sl, "%.2f"), len([x for x in l if x is not None])))
+        res[name] = (md, sd, ml, sl)
+    print("ratio of the means dem_core/LIGGGHTS (+- first-order SE), within %d %%?" % (100 * WITHIN))
+    for name in ("Fx", "Fz"):
+        rr, rse = ratio_se(*res[name])
+        print("  %s  %s +- %s   within %d %%: %s" % (
+            name, fmt(rr, "%.3f"), fmt(rse, "%.3f"), 100 * WITHIN, verdict(rr, rse)))
+    print("paired per-seed ratios dem_core/LIGGGHTS:")
+    for name, pr in (("Fx", pfx), ("Fz", pfz)):
+        m, se = mean_se(pr)
+        print("  %s  %s   mean %s +- %s" % (name, fmtl(pr, "%.3f"), fmt(m, "%.3f"), fmt(se, "%.3f")))
+    if r.get("fx_per_0_1s_window_n") or r.get("fx_by_phase_n"):
+        st0 = lseeds.get(0, {}).get("stats", {})
+        print("seed 0 only (dem_core reports these for its realisation 0):")
+        print("  Fx per 0.1 s window  dem_core: %s" % fmtl(r.get("fx_per_0_1s_window_n") or []))
+        print("                       LIGGGHTS: %s" % fmtl(st0.get("fx_per_0p1s") or []))
+        print("  Fx by phase (10 bins) dem_core: %s" % fmtl(r.get("fx_by_phase_n") or [], "%.0f"))
+        print("                        LIGGGHTS: %s" % fmtl(st0.get("fx_by_phase") or [], "%.0f"))
+
+
 def read_dem(path):
     recs = []
     with open(path) as f:
@@ -173,12 +299,19 @@ def main():
     ap.add_argument("--outdir", required=True)
     ap.add_argument("--dem-json", help="file with one `twin bench --format json` object per line")
     ap.add_argument("--json-out", help="write the LIGGGHTS summary here (default OUTDIR/liggghts.json)")
+    ap.add_argument("--physics-only", action="store_true",
+                    help="ignore timing logs; compare only the case-B forces")
     a = ap.parse_args()
 
-    timing = collect_timing(a.outdir)
-    if not timing:
+    timing = {} if a.physics_only else collect_timing(a.outdir)
+    if not timing and not a.physics_only:
         raise SystemExit("no LIGGGHTS timing logs in %s" % a.outdir)
+    if timing:
+        print_timing(timing)
+    main_rest(a, timing)
 
+
+def print_timing(timing):
     print("\nLIGGGHTS 3.8.0 timing (stepping loop only; median of the clean repeats, i.e. others"
           " used < %d%% of the CPUs meanwhile, or of all repeats if none was clean: '*')"
           % (100 * CLEAN))
@@ -206,14 +339,20 @@ def main():
                   % (timing[k]["atoms_after_delete"], 20000 - timing[k]["atoms_after_delete"]))
             break
 
-    forces = {}
-    for p in sorted(glob.glob(os.path.join(a.outdir, "force.long_B_*_np*.txt"))):
-        rolling = os.path.basename(p).split("_")[2]
-        rows = read_force(p)
-        forces[rolling] = force_stats(rows)
-        st = forces[rolling]
-        print("\nLIGGGHTS case B blade force, %s, %s (%d 50-step windows in %.1f-%.1f s)"
-              % (rolling, os.path.basename(p), st["n_windows"], T0, T1))
+
+def main_rest(a, timing):
+    forces = {}         # rolling -> stats of the unseeded run (or seed 0)
+    seeded = {}         # rolling -> [runs with a _seed<k> suffix]
+    long_runs = collect_forces(a.outdir)
+    for d in long_runs:
+        rolling, st = d["rolling"], d["stats"]
+        if d["seed"] is not None:
+            seeded.setdefault(rolling, []).append(d)
+        if d["seed"] is None or (d["seed"] == 0 and rolling not in forces):
+            forces[rolling] = st
+        print("\nLIGGGHTS case B blade force, %s, %s (%d 50-step windows in %.1f-%.1f s%s)"
+              % (rolling, d["file"], st["n_windows"], T0, T1,
+                 "" if d["atoms"] is None else ", %d particles" % d["atoms"]))
         if "mean_fx" in st:
             print("  mean Fx = %.2f N, mean Fy = %.2f N, mean Fz = %.2f N over t = %.1f-%.1f s"
                   % (st["mean_fx"], st["mean_fy"], st["mean_fz"], T0, T1))
@@ -236,7 +375,11 @@ def main():
                         mem_mb_per_proc=v.get("mem_mb_per_proc"))
                    for k, v in sorted(timing.items())],
         "blade_force": forces,
+        "blade_force_seeds": {r: {str(d["seed"]): dict(d["stats"], ranks=d["ranks"], atoms=d["atoms"])
+                                  for d in ds} for r, ds in seeded.items()},
     }
+    if a.physics_only:
+        summary.pop("timing")
     with open(a.json_out or os.path.join(a.outdir, "liggghts.json"), "w") as f:
         json.dump(summary, f, indent=1)
 
@@ -246,11 +389,20 @@ def main():
     if not dem:
         raise SystemExit("no JSON records in %s" % a.dem_json)
 
+    base = [r for r in dem if "particle_steps_per_s" in r and r.get("replicate") is None]
+    if a.physics_only:
+        print("\n(physics only: dem_core's %s-step timing is not compared)"
+              % "/".join(sorted({str(r.get("steps")) for r in base})))
+    else:
+        print_throughput(dem, timing)
+    print_forces(base, forces, seeded, sorted({d["ranks"] for d in long_runs}))
+
+
+def print_throughput(dem, timing):
     # scaling runs of `twin bench --scaling` carry "replicate" (the 20,000-particle one [1, 1]
     # too): listed apart
     base = [r for r in dem if "particle_steps_per_s" in r and r.get("replicate") is None]
     scal = [r for r in dem if "particle_steps_per_s" in r and r.get("replicate") is not None]
-
     print("\ndem_core vs LIGGGHTS, particle-steps/s (threads == MPI ranks); ratio = dem_core/LIGGGHTS")
     print("%-4s %-6s %7s %11s %12s %7s %7s %9s %9s %11s %11s" % (
         "case", "roll", "threads", "dem_core", "LIGGGHTS", "ratio", "N",
@@ -294,17 +446,21 @@ def main():
                      fmt(r.get("ns_per_particle_step"), "%.1f"),
                      fmt(r.get("cost_vs_smallest"), "%.3fx")))
 
+
+
+def print_forces(base, forces, seeded, ranks=None):
     # case-B force statistics: identical on every case-B line of one rolling model
     frec = {}
     for r in base:
         if r.get("case") == "B" and (r.get("mean_fx_n") is not None or r.get("mean_fz_n") is not None):
             frec.setdefault(str(r.get("rolling")), r)
-    if frec:
+    single = {k: r for k, r in frec.items() if not (k in seeded or r.get("fx_seeds_n"))}
+    if single:
         print("\nCase B blade force, mean over t = %.1f-%.1f s (N); ratio = dem_core/LIGGGHTS"
               % (T0, T1))
         print("%-6s %10s %10s %7s %10s %10s %7s" % (
             "roll", "dem Fx", "LIG Fx", "ratio", "dem Fz", "LIG Fz", "ratio"))
-        for rolling, r in sorted(frec.items()):
+        for rolling, r in sorted(single.items()):
             st = forces.get(rolling, {})
             lfx, lfz = st.get("mean_fx"), st.get("mean_fz")
             dfx, dfz = r.get("mean_fx_n"), r.get("mean_fz_n")
@@ -319,8 +475,13 @@ def main():
             if r.get("fx_by_phase_n") or st.get("fx_by_phase"):
                 print("  Fx by phase (10 bins) dem_core: %s" % fmtl(r.get("fx_by_phase_n") or [], "%.0f"))
                 print("                        LIGGGHTS: %s" % fmtl(st.get("fx_by_phase") or [], "%.0f"))
-        print("(LIGGGHTS: one 12,500-step run at 2 ranks; one chaotic realisation each:"
-              " compare statistics over seeds, not single samples)")
+        print("(LIGGGHTS: one 12,500-step run at %s ranks; one chaotic realisation each:"
+              " compare statistics over seeds, not single samples: run.sh PHYSICS_SEEDS=N)"
+              % ("/".join(map(str, ranks)) if ranks else "?"))
+    for rolling, r in sorted(frec.items()):
+        if rolling not in single:
+            print_seed_comparison(rolling, r, seeded.get(rolling, []))
+
 
 if __name__ == "__main__":
     main()
