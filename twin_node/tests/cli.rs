@@ -184,20 +184,31 @@ fn repose_reports_each_fill_and_their_mean_and_rejects_unknown_settings() {
 #[test]
 fn calibrate_runs_a_small_design_end_to_end_and_writes_a_loadable_material() {
     let dir = std::env::temp_dir().join(format!("twin-calibrate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // Start from a material file: the sandy loam without soil–steel adhesion, so that a rig
+    // this small leaves a heap rather than soil hanging on the lifted tube.
+    let mut start = dem_core::soils::MaterialSet::builtin("sandy-loam").unwrap();
+    for e in start.pairs.iter_mut() {
+        if e.materials.contains(&"steel".to_string()) && e.materials.contains(&"soil".to_string()) {
+            e.coefficients.cohesion_scale = 0.0;
+        }
+    }
+    let start_file = dir.join("start.toml");
+    std::fs::write(&start_file, start.to_toml()).unwrap();
     let out = succeed(twin().args([
         "calibrate",
-        "--soil",
-        "sandy-loam",
+        "--material",
+        start_file.to_str().unwrap(),
         "--design",
         "i-optimal",
         "--runs",
         "4",
         "--factor",
-        "wall_cohesion=0:1",
+        "friction=0.3:0.6",
         "--target",
-        "20",
+        "18",
         "--particles",
-        "400",
+        "600",
         "--tube-radius",
         "0.08",
         "--quiet",
@@ -205,42 +216,49 @@ fn calibrate_runs_a_small_design_end_to_end_and_writes_a_loadable_material() {
         dir.to_str().unwrap(),
     ]));
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("wall_cohesion = "), "{stdout}");
+    assert!(stdout.contains("friction = "), "{stdout}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let runs = summary["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 4, "every run of the design measured: {runs:?}");
-    let angle_at = |wc: f64| {
-        runs.iter()
-            .filter(|r| (r["natural"][0].as_f64().unwrap() - wc).abs() < 1e-9)
-            .map(|r| r["angle_deg"].as_f64().unwrap())
-            .next()
-            .unwrap_or_else(|| panic!("no run at wall_cohesion = {wc}: {runs:?}"))
-    };
-    // Soil that sticks to the steel tube rises with it and steepens the heap.
-    assert!(angle_at(1.0) > angle_at(0.0), "{runs:?}");
+    // The 4-run I-optimal design of a quadratic in one factor repeats its centre: the
+    // replicate fills the tube with its own seed, so the two angles differ (pure error > 0).
+    let centre: Vec<&serde_json::Value> = runs
+        .iter()
+        .filter(|r| (r["natural"][0].as_f64().unwrap() - 0.45).abs() < 1e-9)
+        .collect();
+    assert_eq!(centre.len(), 2, "{runs:?}");
+    assert_ne!(centre[0]["seed"], centre[1]["seed"]);
+    assert_ne!(centre[0]["angle_deg"], centre[1]["angle_deg"]);
+    assert!(runs.iter().all(|r| {
+        let a = r["angle_deg"].as_f64().unwrap();
+        a > 5.0 && a < 60.0
+    }));
     let optimum = summary["optimum"][0][1].as_f64().unwrap();
-    assert!((0.0..=1.0).contains(&optimum), "{optimum}");
+    assert!((0.3..=0.6).contains(&optimum), "{optimum}");
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     for needle in [
         "## ANOVA",
         "| F | p |",
+        "Pure Error",
         "adjusted R² = ",
-        "## Optimum toward 20.00°",
+        "## Optimum toward 18.00°",
     ] {
         assert!(report.contains(needle), "report lacks {needle}:\n{report}");
     }
-    // The calibrated material is a material set `twin` reads, with the optimum in it.
+    // The calibrated material is a material set `twin` reads, with the optimum in it and the
+    // starting file's other values kept.
     let toml = std::fs::read_to_string(dir.join("calibrated_material.toml")).unwrap();
     let set = dem_core::soils::MaterialSet::from_toml(&toml).unwrap();
-    let steel = set
-        .pairs
-        .iter()
-        .find(|e| {
-            e.materials.contains(&"soil".to_string()) && e.materials.contains(&"steel".to_string())
-        })
-        .unwrap();
-    assert!((steel.coefficients.cohesion_scale - optimum).abs() < 1e-6);
+    let pair = |a: &str, b: &str| {
+        set.pairs
+            .iter()
+            .find(|e| e.materials.contains(&a.to_string()) && e.materials.contains(&b.to_string()))
+            .unwrap()
+            .coefficients
+    };
+    assert!((pair("soil", "soil").friction - optimum).abs() < 1e-6);
+    assert_eq!(pair("soil", "steel").cohesion_scale, 0.0);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
