@@ -71,7 +71,7 @@ pub struct CalibrateArgs {
 #[derive(Args, Debug, Clone)]
 pub struct RigArgs {
     /// Particles in the rig. Heaps of a few hundred grains of 10 mm come out flatter than
-    /// large ones (600 grains in a 0.08 m tube: 17.6° where 2000 in 0.15 m give ~25°), and
+    /// large ones (600 grains in a 0.08 m tube: 17.6° where 2000 in 0.15 m give ~26°), and
     /// 300 are too few to measure: calibrate at the default, test the workflow on less.
     #[arg(long, default_value_t = 2000)]
     particles: usize,
