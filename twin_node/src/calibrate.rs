@@ -284,11 +284,7 @@ pub fn run(mut a: CalibrateArgs) -> Result<()> {
         .par_iter()
         .zip(&seeds)
         .map(|(x, &seed)| {
-            let rig = CylinderLift {
-                seed,
-                ..rig.clone()
-            };
-            let r = run_rig(&base, &factors_spec, x, &rig);
+            let r = run_rig(&base, &factors_spec, x, &a.rig.rig(seed));
             bar.inc(1);
             r
         })
