@@ -66,6 +66,9 @@ pub struct BenchArgs {
     /// Internal: run one configuration in this process and print its JSON.
     #[arg(long, hide = true)]
     worker: bool,
+    /// Internal: run the interleaved scaling measurement in this process and print its JSON.
+    #[arg(long, hide = true)]
+    scaling_worker: bool,
     /// Internal: bed replication (nx,ny) for the scaling runs.
     #[arg(long, hide = true, value_delimiter = ',', default_values = ["1", "1"])]
     replicate: Vec<usize>,
@@ -103,9 +106,16 @@ struct Record {
     fz_seeds_n: Option<Vec<f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     replicate: Option<[usize; 2]>,
-    /// Scaling runs: cost per particle-step relative to the first (20,000-particle) run.
+    /// Scaling runs: cost per particle-step relative to the 20,000-particle bed, fastest
+    /// interleaved round against fastest round.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     cost_vs_smallest: Option<f64>,
+    /// Scaling runs: the median over rounds of the ratio within the same round.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    cost_vs_smallest_median: Option<f64>,
+    /// Scaling runs: ns per particle-step in each interleaved round.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    ns_per_particle_step_rounds: Option<Vec<f64>>,
 }
 
 fn rolling_model(name: &str) -> Result<RollingModel> {
@@ -196,6 +206,8 @@ fn worker(a: &BenchArgs) -> Result<Record> {
             fz_seeds_n: None,
             replicate: (nx * ny > 1).then_some([nx, ny]),
             cost_vs_smallest: None,
+            cost_vs_smallest_median: None,
+            ns_per_particle_step_rounds: None,
         };
         if physics {
             let dt = sim.dt();
@@ -287,6 +299,93 @@ fn print(r: &Record, f: Format) -> Result<()> {
     Ok(())
 }
 
+/// Copies of the bed along y in the scaling runs: 20,000 to 160,000 particles.
+const SCALING_REPS: [usize; 4] = [1, 2, 4, 8];
+/// Timed rounds of the interleaved scaling measurement.
+const SCALING_ROUNDS: usize = 20;
+
+/// Cost per particle-step (ns) of each bed of [`SCALING_REPS`] in each round, measured in
+/// one process: all beds are built, then each round times every bed for `steps / rounds`
+/// steps in turn, the order rotating by round. A shared machine's load comes and goes
+/// within seconds; interleaving exposes every bed to it alike, and each bed's fastest round
+/// is its cost with the least of it.
+fn scaling_worker(a: &BenchArgs) -> Result<Vec<Vec<f64>>> {
+    let rolling = rolling_model(a.rolling.first().context("--rolling needed")?)?;
+    let threads = *a.threads.first().context("--threads needed")?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let bed = parse_xyzr(BED, 0)?;
+    let chunk = (a.steps / SCALING_ROUNDS as u64).max(20);
+    pool.install(|| -> Result<Vec<Vec<f64>>> {
+        let mut sims = Vec::new();
+        for ny in SCALING_REPS {
+            let (p, d) = bench_case::replicate(&bed, 1, ny);
+            let mut sim = bench_case::case_a(p, d, rolling)?;
+            // Warm-up: the first neighbour build and the first touch of every page.
+            sim.run(chunk.min(50))?;
+            sims.push(sim);
+        }
+        let mut ns = vec![Vec::with_capacity(SCALING_ROUNDS); sims.len()];
+        for round in 0..SCALING_ROUNDS {
+            for k in 0..sims.len() {
+                let i = (k + round) % sims.len();
+                let sim = &mut sims[i];
+                let t0 = Instant::now();
+                sim.run(chunk)?;
+                let per = sim.particles.len() as f64 * chunk as f64;
+                ns[i].push(t0.elapsed().as_secs_f64() * 1e9 / per);
+            }
+        }
+        Ok(ns)
+    })
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Runs [`scaling_worker`] in a child process with a pool of `threads`: per bed, the ns per
+/// particle-step of every round.
+fn child_scaling(
+    exe: &std::path::Path,
+    rolling: &str,
+    threads: usize,
+    steps: u64,
+) -> Result<Vec<Vec<f64>>> {
+    let out = std::process::Command::new(exe)
+        .args(["bench", "--scaling-worker", "--case", "a"])
+        .args(["--rolling", rolling])
+        .args(["--threads", &threads.to_string()])
+        .args(["--steps", &steps.to_string()])
+        .output()
+        .context("starting the scaling worker")?;
+    if !out.status.success() {
+        bail!(
+            "scaling worker ({rolling}, {threads} threads) failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let costs: Vec<Vec<f64>> =
+        serde_json::from_slice(&out.stdout).context("reading the scaling worker's JSON")?;
+    if costs.len() != SCALING_REPS.len() {
+        bail!(
+            "the scaling worker returned {} costs, expected {}",
+            costs.len(),
+            SCALING_REPS.len()
+        );
+    }
+    Ok(costs)
+}
+
 /// One configuration for a worker process.
 #[derive(Clone, Copy)]
 struct Job<'a> {
@@ -346,6 +445,11 @@ pub fn run(a: BenchArgs) -> Result<()> {
     }
     for r in &a.rolling {
         rolling_model(r)?;
+    }
+    if a.scaling_worker {
+        let costs = scaling_worker(&a)?;
+        println!("{}", serde_json::to_string(&costs)?);
+        return Ok(());
     }
     if a.worker {
         let r = worker(&a)?;
@@ -412,8 +516,15 @@ pub fn run(a: BenchArgs) -> Result<()> {
     if a.scaling {
         let rolling = a.rolling.first().cloned().unwrap_or_else(|| "epsd2".into());
         let steps = (a.steps / 5).max(500);
-        let mut base = None;
-        for rep in [[1, 1], [2, 1], [2, 2], [4, 2]] {
+        // Copies along the periodic y axis: each copy's neighbours are the same particles as
+        // in the original bed, so the larger beds move as the 20,000-particle one and rebuild
+        // as often. Copies along x lose the walls between them; their seams relax and rebuild
+        // 3.5 times as often, which measures another motion, not the same physics at larger N.
+        let reps = SCALING_REPS.map(|ny| [1, ny]);
+        let rounds = child_scaling(&exe, &rolling, max_threads, steps)?;
+        let fastest = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+        let base = fastest(&rounds[0]);
+        for (rep, ns) in reps.into_iter().zip(&rounds) {
             let job = Job {
                 case: Case::A,
                 rolling: &rolling,
@@ -424,16 +535,20 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 perturb: 0,
             };
             let mut r = child(&exe, job)?;
-            let b = *base.get_or_insert(r.ns_per_particle_step);
-            r.cost_vs_smallest = Some(r.ns_per_particle_step / b);
+            let cost = fastest(ns) / base;
+            let same_round: Vec<f64> = ns.iter().zip(&rounds[0]).map(|(x, b)| x / b).collect();
+            let med = median(same_round);
+            r.cost_vs_smallest = Some(cost);
+            r.cost_vs_smallest_median = Some(med);
+            r.ns_per_particle_step_rounds = Some(ns.clone());
             // Marks every scaling run, the unreplicated one too, apart from the main table.
             r.replicate = Some(rep);
             print(&r, a.format)?;
             if a.format == Format::Text {
                 println!(
-                    "  scaling: {} particles cost {:.3}x per particle-step of the 20,000-particle bed",
+                    "  scaling: {} particles cost {cost:.3}x per particle-step of the 20,000-particle bed (fastest of {SCALING_ROUNDS} interleaved rounds, {:.0} ns against {base:.0}; median same-round ratio {med:.3})",
                     r.particles,
-                    r.ns_per_particle_step / b
+                    fastest(ns),
                 );
             }
         }
