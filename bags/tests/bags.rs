@@ -1,6 +1,8 @@
 //! Writer → reader round trips, truncation and corruption recovery, bad input.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+use integration_tests::Scratch;
 
 use bags::{
     recover, Bag, BagError, BagWriter, ChunkCompression, Qos, RecoverOptions, WriterOptions,
@@ -12,11 +14,8 @@ use msgs::std_msgs::Header;
 use msgs::RosMessage;
 
 /// A fresh, empty scratch directory for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bags-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
+fn scratch(name: &str) -> Scratch {
+    Scratch::new("bags-test", name)
 }
 
 fn plc(i: u32) -> PlcStatus {
@@ -49,7 +48,8 @@ fn write_plc_bag(dir: &Path, n: u32, options: WriterOptions) -> bags::WrittenBag
 
 #[test]
 fn write_read_round_trip_keeps_counts_values_and_metadata() {
-    let dir = scratch("roundtrip").join("run1");
+    let dir_root = scratch("roundtrip");
+    let dir = dir_root.join("run1");
     let mut w = BagWriter::create(&dir, WriterOptions::default()).expect("create");
     let status = w
         .add_message_topic::<PlcStatus>("/harvester/plc/status", &Qos::default())
@@ -506,7 +506,8 @@ fn flush_interval_closes_chunks_on_time() {
 #[test]
 fn channels_carry_the_rep2011_type_hash() {
     use msgs::ros::type_hash::type_hash;
-    let dir = scratch("typehash").join("bag");
+    let dir_root = scratch("typehash");
+    let dir = dir_root.join("bag");
     let mut w = BagWriter::create(&dir, WriterOptions::default()).expect("create");
     w.add_message_topic::<PlcStatus>("/harvester/plc/status", &Qos::default())
         .expect("status");

@@ -1,6 +1,6 @@
 //! Field CSV import and the twin-vs-field comparison.
 
-use std::path::PathBuf;
+use integration_tests::Scratch;
 
 use bags::compare::{compare, load_dataset, write_report, DatasetKind, LoadOptions};
 use bags::field::{import_csv, shipped_clay_csv, ImportOptions, FIELD_TOPIC, PLC_TOPIC};
@@ -9,11 +9,8 @@ use msgs::builtin_interfaces::Time;
 use msgs::harvester_msgs::{FieldObservation, PlcStatus};
 use msgs::std_msgs::Header;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bags-fc-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
+fn scratch(name: &str) -> Scratch {
+    Scratch::new("bags-fc", name)
 }
 
 /// The shipped CSV's rows: frequency, speed, draught, drawbar, reference DEM draught.
@@ -31,7 +28,8 @@ const CLAY: [(f64, f64, f64, f64, f64); 9] = [
 
 #[test]
 fn shipped_clay_csv_imports_as_nine_observations() {
-    let out = scratch("import").join("clay_bag");
+    let out_root = scratch("import");
+    let out = out_root.join("clay_bag");
     let opts = ImportOptions {
         soil: "clay".into(),
         depth_m: 0.2,

@@ -98,6 +98,18 @@ fn main() {
         }
     }
     let w = t1.elapsed().as_secs_f64();
+    let st = sim.stats();
+    let np = sim.particles.len() as f64;
+    println!(
+        "stats: {} particles, {:.2} pair candidates and {:.2} contacts per particle, {} wall contacts, {} rebuilds in {} steps, {} bonds",
+        sim.particles.len(),
+        st.pair_candidates as f64 / np,
+        st.pair_contacts as f64 / np,
+        st.wall_contacts,
+        st.rebuilds,
+        sim.steps(),
+        sim.bond_counts().0,
+    );
     println!(
         "sim {:.2} s in {:.1} s wall: RTF {:.2}; mean hitch (PLC-cycle samples, t>1) {:.0} N",
         p.time(),

@@ -1,5 +1,6 @@
 //! Integration tests across crates live in `tests/`; this library holds what they share.
 
+use std::ops::Deref;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
@@ -108,6 +109,44 @@ impl Drop for Guard {
         if let Ok(None) = self.0.try_wait() {
             let _ = self.0.kill();
             let _ = self.0.wait();
+        }
+    }
+}
+
+/// A fresh scratch directory `$TMPDIR/TAG-PID-NAME`: removed when the test passes, kept (and
+/// its path printed) when the test panics, so a failure's files can be looked at.
+pub struct Scratch(PathBuf);
+
+impl Scratch {
+    /// Creates the directory, emptying one left by an earlier run of the same PID.
+    pub fn new(tag: &str, name: &str) -> Scratch {
+        let dir = std::env::temp_dir().join(format!("{tag}-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir)
+            .unwrap_or_else(|e| panic!("creating scratch dir {}: {e}", dir.display()));
+        Scratch(dir)
+    }
+}
+
+impl Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("test failed: its files are kept in {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
         }
     }
 }

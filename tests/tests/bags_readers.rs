@@ -8,6 +8,8 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
+
+use integration_tests::Scratch;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -30,11 +32,8 @@ fn repo() -> PathBuf {
         .to_path_buf()
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bags-readers-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
+fn scratch(name: &str) -> Scratch {
+    Scratch::new("bags-readers", name)
 }
 
 /// Fails the test (never skips) when python3 or the reader packages are missing.

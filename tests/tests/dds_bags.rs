@@ -17,11 +17,11 @@ use msgs::std_msgs::Header;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use integration_tests::{twin_bin, workspace, Guard, Netns};
+use integration_tests::{twin_bin, workspace, Guard, Netns, Scratch};
 
 const STATUS: &str = "/harvester/plc/status";
 const WRENCH: &str = "/harvester/tool/wrench";
@@ -45,11 +45,8 @@ fn twin_in(ns: &Netns, args: &[&str]) -> Command {
     c
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dds-bags-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
+fn scratch(name: &str) -> Scratch {
+    Scratch::new("dds-bags", name)
 }
 
 fn text(o: &Output) -> String {
