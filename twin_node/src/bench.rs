@@ -106,8 +106,8 @@ struct Record {
     fz_seeds_n: Option<Vec<f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     replicate: Option<[usize; 2]>,
-    /// Scaling runs: cost per particle-step relative to the 20,000-particle bed, fastest
-    /// interleaved round against fastest round.
+    /// Scaling runs: cost per particle-step relative to the 20,000-particle bed, over all
+    /// interleaved rounds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     cost_vs_smallest: Option<f64>,
     /// Scaling runs: the median over rounds of the ratio within the same round.
@@ -305,10 +305,11 @@ const SCALING_REPS: [usize; 4] = [1, 2, 4, 8];
 const SCALING_ROUNDS: usize = 20;
 
 /// Cost per particle-step (ns) of each bed of [`SCALING_REPS`] in each round, measured in
-/// one process: all beds are built, then each round times every bed for `steps / rounds`
-/// steps in turn, the order rotating by round. A shared machine's load comes and goes
-/// within seconds; interleaving exposes every bed to it alike, and each bed's fastest round
-/// is its cost with the least of it.
+/// one process: all beds are built, then each round times every bed in turn, the order
+/// rotating by round, for the same number of particle-steps (the largest bed `steps /
+/// rounds` steps, a bed k times smaller k times as many), so every turn lasts about as long.
+/// A shared machine's load comes and goes within seconds; turns of equal length, interleaved,
+/// see it alike, so the ratio of the beds' total times is a fair one.
 fn scaling_worker(a: &BenchArgs) -> Result<Vec<Vec<f64>>> {
     let rolling = rolling_model(a.rolling.first().context("--rolling needed")?)?;
     let threads = *a.threads.first().context("--threads needed")?;
@@ -316,24 +317,26 @@ fn scaling_worker(a: &BenchArgs) -> Result<Vec<Vec<f64>>> {
         .num_threads(threads)
         .build()?;
     let bed = parse_xyzr(BED, 0)?;
-    let chunk = (a.steps / SCALING_ROUNDS as u64).max(20);
+    let largest = SCALING_REPS[SCALING_REPS.len() - 1];
+    let turn = (a.steps / SCALING_ROUNDS as u64).max(10);
     pool.install(|| -> Result<Vec<Vec<f64>>> {
         let mut sims = Vec::new();
         for ny in SCALING_REPS {
             let (p, d) = bench_case::replicate(&bed, 1, ny);
             let mut sim = bench_case::case_a(p, d, rolling)?;
             // Warm-up: the first neighbour build and the first touch of every page.
-            sim.run(chunk.min(50))?;
-            sims.push(sim);
+            sim.run(20)?;
+            let steps = turn * (largest / ny) as u64;
+            sims.push((sim, steps));
         }
         let mut ns = vec![Vec::with_capacity(SCALING_ROUNDS); sims.len()];
         for round in 0..SCALING_ROUNDS {
             for k in 0..sims.len() {
                 let i = (k + round) % sims.len();
-                let sim = &mut sims[i];
+                let (sim, steps) = &mut sims[i];
                 let t0 = Instant::now();
-                sim.run(chunk)?;
-                let per = sim.particles.len() as f64 * chunk as f64;
+                sim.run(*steps)?;
+                let per = sim.particles.len() as f64 * *steps as f64;
                 ns[i].push(t0.elapsed().as_secs_f64() * 1e9 / per);
             }
         }
@@ -522,8 +525,9 @@ pub fn run(a: BenchArgs) -> Result<()> {
         // 3.5 times as often, which measures another motion, not the same physics at larger N.
         let reps = SCALING_REPS.map(|ny| [1, ny]);
         let rounds = child_scaling(&exe, &rolling, max_threads, steps)?;
-        let fastest = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
-        let base = fastest(&rounds[0]);
+        // Every turn has the same particle-steps, so the mean of a bed's turns is its total.
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let base = mean(&rounds[0]);
         for (rep, ns) in reps.into_iter().zip(&rounds) {
             let job = Job {
                 case: Case::A,
@@ -535,7 +539,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 perturb: 0,
             };
             let mut r = child(&exe, job)?;
-            let cost = fastest(ns) / base;
+            let cost = mean(ns) / base;
             let same_round: Vec<f64> = ns.iter().zip(&rounds[0]).map(|(x, b)| x / b).collect();
             let med = median(same_round);
             r.cost_vs_smallest = Some(cost);
@@ -546,9 +550,9 @@ pub fn run(a: BenchArgs) -> Result<()> {
             print(&r, a.format)?;
             if a.format == Format::Text {
                 println!(
-                    "  scaling: {} particles cost {cost:.3}x per particle-step of the 20,000-particle bed (fastest of {SCALING_ROUNDS} interleaved rounds, {:.0} ns against {base:.0}; median same-round ratio {med:.3})",
+                    "  scaling: {} particles cost {cost:.3}x per particle-step of the 20,000-particle bed ({SCALING_ROUNDS} interleaved rounds, {:.0} ns against {base:.0}; median same-round ratio {med:.3})",
                     r.particles,
-                    fastest(ns),
+                    mean(ns),
                 );
             }
         }
