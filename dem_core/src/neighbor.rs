@@ -154,6 +154,7 @@ impl CellGrid {
     }
 
     /// Fills `cell_start` from the (sorted) cell index of every particle.
+    #[cfg(test)]
     pub fn fill_starts(&mut self, sorted_cells: &[u32]) {
         let ncell = self.cell_start.len() - 1;
         let mut counts = vec![0u32; ncell + 1];
@@ -164,6 +165,29 @@ impl CellGrid {
             counts[k + 1] += counts[k];
         }
         self.cell_start = counts;
+    }
+
+    /// The particles in cell order, as old indices, and `cell_start` filled for that order:
+    /// a counting sort, O(particles + cells) and stable, so the order is a pure function of
+    /// the positions.
+    pub fn sort_by_cell(&mut self, cells: &[u32]) -> Vec<u32> {
+        let ncell = self.cell_start.len() - 1;
+        let mut start = vec![0u32; ncell + 1];
+        for &c in cells {
+            start[c as usize + 1] += 1;
+        }
+        for k in 0..ncell {
+            start[k + 1] += start[k];
+        }
+        let mut next = start.clone();
+        let mut order = vec![0u32; cells.len()];
+        for (i, &c) in cells.iter().enumerate() {
+            let slot = &mut next[c as usize];
+            order[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+        self.cell_start = start;
+        order
     }
 
     /// Neighbour cells of cell (cx,cy,cz), each once, with how j's image is found: the image
@@ -480,6 +504,26 @@ mod tests {
             p.push(*q, 2600.0);
         }
         p
+    }
+
+    #[test]
+    fn counting_sort_by_cell_is_the_stable_sort_and_fills_the_cell_starts() {
+        let domain = Domain {
+            lo: [0.0, 0.0, 0.0],
+            hi: [0.2, 0.15, 0.1],
+            periodic: [true, false, true],
+        };
+        let p = particles(&packing(&domain, 300, 7));
+        let (mut grid, cells) = CellGrid::new(&p, &domain, 2.0 * R + SKIN).unwrap();
+        let mut expected: Vec<u32> = (0..p.len() as u32).collect();
+        expected.sort_by_key(|&k| cells[k as usize]);
+        let mut reference = grid.clone();
+        let sorted: Vec<u32> = expected.iter().map(|&k| cells[k as usize]).collect();
+        reference.fill_starts(&sorted);
+        assert!(cells.windows(2).any(|w| w[0] > w[1]), "input already in cell order");
+        let order = grid.sort_by_cell(&cells);
+        assert_eq!(order, expected);
+        assert_eq!(grid.cell_start, reference.cell_start);
     }
 
     #[test]

@@ -1007,16 +1007,13 @@ impl Simulation {
         }
         let cutoff = 2.0 * self.particles.max_radius() + self.skin + self.max_gap;
         let (mut grid, cells) = CellGrid::new(&self.particles, &self.domain, cutoff)?;
-        // Counting sort by cell, stable, so the order is a pure function of the positions.
-        let mut order: Vec<u32> = (0..n as u32).collect();
-        order.sort_by_key(|&k| cells[k as usize]);
+        let order = grid.sort_by_cell(&cells);
         let sorted_cells: Vec<u32> = order.iter().map(|&k| cells[k as usize]).collect();
         let mut new_index = vec![0u32; n];
         for (new, &old) in order.iter().enumerate() {
             new_index[old as usize] = new as u32;
         }
         self.particles.permute(&order);
-        grid.fill_starts(&sorted_cells);
 
         // Old live pair histories bucketed by their new lower index (a counting sort, so
         // no comparison sort of 80-byte records), oriented from it.
