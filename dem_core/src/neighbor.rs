@@ -153,20 +153,6 @@ impl CellGrid {
         ((c[s] * self.dims[b] + c[b]) * self.dims[a] + c[a]) as u32
     }
 
-    /// Fills `cell_start` from the (sorted) cell index of every particle.
-    #[cfg(test)]
-    pub fn fill_starts(&mut self, sorted_cells: &[u32]) {
-        let ncell = self.cell_start.len() - 1;
-        let mut counts = vec![0u32; ncell + 1];
-        for &c in sorted_cells {
-            counts[c as usize + 1] += 1;
-        }
-        for k in 0..ncell {
-            counts[k + 1] += counts[k];
-        }
-        self.cell_start = counts;
-    }
-
     /// The particles in cell order, as old indices, and `cell_start` filled for that order:
     /// a counting sort, O(particles + cells) and stable, so the order is a pure function of
     /// the positions.
@@ -447,12 +433,10 @@ mod tests {
     fn candidates(p: &Particles, domain: &Domain) -> (CellGrid, BTreeSet<(u64, u64, u8)>) {
         let cutoff = 2.0 * p.max_radius() + SKIN;
         let (mut grid, cells) = CellGrid::new(p, domain, cutoff).unwrap();
-        let mut order: Vec<u32> = (0..p.len() as u32).collect();
-        order.sort_by_key(|&k| cells[k as usize]);
+        let order = grid.sort_by_cell(&cells);
         let mut sorted = p.clone();
         sorted.permute(&order);
         let sorted_cells: Vec<u32> = order.iter().map(|&k| cells[k as usize]).collect();
-        grid.fill_starts(&sorted_cells);
         let c = build_pairs(&sorted, &grid, &sorted_cells, domain, SKIN);
         let mut set = BTreeSet::new();
         for i in 0..sorted.len() {
@@ -517,13 +501,17 @@ mod tests {
         let (mut grid, cells) = CellGrid::new(&p, &domain, 2.0 * R + SKIN).unwrap();
         let mut expected: Vec<u32> = (0..p.len() as u32).collect();
         expected.sort_by_key(|&k| cells[k as usize]);
-        let mut reference = grid.clone();
-        let sorted: Vec<u32> = expected.iter().map(|&k| cells[k as usize]).collect();
-        reference.fill_starts(&sorted);
-        assert!(cells.windows(2).any(|w| w[0] > w[1]), "input already in cell order");
+        // Cell c's particles start after all those in lower cells.
+        let starts: Vec<u32> = (0..grid.cell_start.len())
+            .map(|c| cells.iter().filter(|&&x| (x as usize) < c).count() as u32)
+            .collect();
+        assert!(
+            cells.windows(2).any(|w| w[0] > w[1]),
+            "input already in cell order"
+        );
         let order = grid.sort_by_cell(&cells);
         assert_eq!(order, expected);
-        assert_eq!(grid.cell_start, reference.cell_start);
+        assert_eq!(grid.cell_start, starts);
     }
 
     #[test]
