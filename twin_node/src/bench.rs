@@ -364,21 +364,12 @@ fn child_scaling(
     threads: usize,
     steps: u64,
 ) -> Result<Vec<Vec<f64>>> {
-    let out = std::process::Command::new(exe)
-        .args(["bench", "--scaling-worker", "--case", "a"])
+    let mut cmd = std::process::Command::new(exe);
+    cmd.args(["bench", "--scaling-worker", "--case", "a"])
         .args(["--rolling", rolling])
         .args(["--threads", &threads.to_string()])
-        .args(["--steps", &steps.to_string()])
-        .output()
-        .context("starting the scaling worker")?;
-    if !out.status.success() {
-        bail!(
-            "scaling worker ({rolling}, {threads} threads) failed: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let costs: Vec<Vec<f64>> =
-        serde_json::from_slice(&out.stdout).context("reading the scaling worker's JSON")?;
+        .args(["--steps", &steps.to_string()]);
+    let costs: Vec<Vec<f64>> = run_worker(cmd, &format!("scaling ({rolling}, {threads} threads)"))?;
     if costs.len() != SCALING_REPS.len() {
         bail!(
             "the scaling worker returned {} costs, expected {}",
@@ -412,8 +403,8 @@ fn child(exe: &std::path::Path, job: Job) -> Result<Record> {
         rep,
         perturb,
     } = job;
-    let out = std::process::Command::new(exe)
-        .args(["bench", "--worker"])
+    let mut cmd = std::process::Command::new(exe);
+    cmd.args(["bench", "--worker"])
         .args([
             "--case",
             match case {
@@ -426,16 +417,26 @@ fn child(exe: &std::path::Path, job: Job) -> Result<Record> {
         .args(["--steps", &steps.to_string()])
         .args(["--physics-steps", &physics.to_string()])
         .args(["--replicate", &format!("{},{}", rep[0], rep[1])])
-        .args(["--perturb", &perturb.to_string()])
+        .args(["--perturb", &perturb.to_string()]);
+    run_worker(cmd, &format!("{case:?} ({rolling}, {threads} threads)"))
+}
+
+/// Runs a worker process of this binary and reads the JSON it prints.
+fn run_worker<T: serde::de::DeserializeOwned>(
+    mut cmd: std::process::Command,
+    what: &str,
+) -> Result<T> {
+    let out = cmd
         .output()
-        .context("starting the benchmark worker")?;
+        .with_context(|| format!("starting the {what} benchmark worker"))?;
     if !out.status.success() {
         bail!(
-            "benchmark worker ({case:?}, {rolling}, {threads} threads) failed: {}",
+            "the {what} benchmark worker failed: {}",
             String::from_utf8_lossy(&out.stderr)
         );
     }
-    serde_json::from_slice(&out.stdout).context("reading the worker's result")
+    serde_json::from_slice(&out.stdout)
+        .with_context(|| format!("reading the {what} benchmark worker's JSON"))
 }
 
 /// Entry point of `twin bench`.
