@@ -27,6 +27,35 @@ enum Case {
     B,
 }
 
+/// Which step the engine takes between the first and last step of a run.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+enum StepPath {
+    /// By size, as every other command runs (`Simulation::set_one_pass(None)`).
+    Auto,
+    /// The one-pass step (force, kick and drift per block of particles) at every size.
+    OnePass,
+    /// The two-pass step (all forces, then all kicks and drifts) at every size.
+    TwoPass,
+}
+
+impl StepPath {
+    fn one_pass(self) -> Option<bool> {
+        match self {
+            StepPath::Auto => None,
+            StepPath::OnePass => Some(true),
+            StepPath::TwoPass => Some(false),
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            StepPath::Auto => "auto",
+            StepPath::OnePass => "one-pass",
+            StepPath::TwoPass => "two-pass",
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
 enum Format {
     Text,
@@ -60,6 +89,10 @@ pub struct BenchArgs {
     /// Also measure cost per particle-step from 20,000 to 160,000 particles (replicated bed).
     #[arg(long)]
     scaling: bool,
+    /// Engine step for every run: auto (by size, the default of every command), one-pass or
+    /// two-pass (same results; for comparing their cost).
+    #[arg(long, value_enum, default_value_t = StepPath::Auto)]
+    step: StepPath,
     /// Output format: one line per run (text) or one JSON object per line (json).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -164,6 +197,7 @@ fn worker(a: &BenchArgs) -> Result<Record> {
                 bench_case::case_b(bed, blade, rolling)?
             }
         };
+        sim.set_one_pass(a.step.one_pass());
         let n = sim.particles.len();
         let physics = case == Case::B && a.physics_steps > a.steps;
         let blade = sim.wall_index("blade");
@@ -324,6 +358,7 @@ fn scaling_worker(a: &BenchArgs) -> Result<Vec<Vec<f64>>> {
         for ny in SCALING_REPS {
             let (p, d) = bench_case::replicate(&bed, 1, ny);
             let mut sim = bench_case::case_a(p, d, rolling)?;
+            sim.set_one_pass(a.step.one_pass());
             // Warm-up: the first neighbour build and the first touch of every page.
             sim.run(20)?;
             let steps = turn * (largest / ny) as u64;
@@ -363,12 +398,14 @@ fn child_scaling(
     rolling: &str,
     threads: usize,
     steps: u64,
+    step: StepPath,
 ) -> Result<Vec<Vec<f64>>> {
     let mut cmd = std::process::Command::new(exe);
     cmd.args(["bench", "--scaling-worker", "--case", "a"])
         .args(["--rolling", rolling])
         .args(["--threads", &threads.to_string()])
-        .args(["--steps", &steps.to_string()]);
+        .args(["--steps", &steps.to_string()])
+        .args(["--step", step.name()]);
     let costs: Vec<Vec<f64>> = run_worker(cmd, &format!("scaling ({rolling}, {threads} threads)"))?;
     if costs.len() != SCALING_REPS.len() {
         bail!(
@@ -390,6 +427,7 @@ struct Job<'a> {
     physics: u64,
     rep: [usize; 2],
     perturb: u64,
+    step: StepPath,
 }
 
 /// Runs `job` in a fresh process (so its peak RSS is its own).
@@ -402,6 +440,7 @@ fn child(exe: &std::path::Path, job: Job) -> Result<Record> {
         physics,
         rep,
         perturb,
+        step,
     } = job;
     let mut cmd = std::process::Command::new(exe);
     cmd.args(["bench", "--worker"])
@@ -417,7 +456,8 @@ fn child(exe: &std::path::Path, job: Job) -> Result<Record> {
         .args(["--steps", &steps.to_string()])
         .args(["--physics-steps", &physics.to_string()])
         .args(["--replicate", &format!("{},{}", rep[0], rep[1])])
-        .args(["--perturb", &perturb.to_string()]);
+        .args(["--perturb", &perturb.to_string()])
+        .args(["--step", step.name()]);
     run_worker(cmd, &format!("{case:?} ({rolling}, {threads} threads)"))
 }
 
@@ -481,6 +521,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
                     physics: ph,
                     rep: [1, 1],
                     perturb: 0,
+                    step: a.step,
                 };
                 let r = child(&exe, job)?;
                 if ph > 0 {
@@ -525,7 +566,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         // as often. Copies along x lose the walls between them; their seams relax and rebuild
         // 3.5 times as often, which measures another motion, not the same physics at larger N.
         let reps = SCALING_REPS.map(|ny| [1, ny]);
-        let rounds = child_scaling(&exe, &rolling, max_threads, steps)?;
+        let rounds = child_scaling(&exe, &rolling, max_threads, steps, a.step)?;
         // Every turn has the same particle-steps, so the mean of a bed's turns is its total.
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         let base = mean(&rounds[0]);
@@ -538,6 +579,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 physics: 0,
                 rep,
                 perturb: 0,
+                step: a.step,
             };
             let mut r = child(&exe, job)?;
             let cost = mean(ns) / base;

@@ -115,6 +115,45 @@ fn bench_prints_one_json_object_per_run_with_the_documented_keys() {
 }
 
 #[test]
+fn bench_one_pass_and_two_pass_steps_give_the_same_blade_forces() {
+    let run = |step: &str| -> serde_json::Value {
+        let out = succeed(twin().args([
+            "bench",
+            "--format",
+            "json",
+            "--case",
+            "b",
+            "--rolling",
+            "epsd2",
+            "--threads",
+            "2",
+            "--steps",
+            "20",
+            "--physics-steps",
+            "60",
+            "--step",
+            step,
+        ]));
+        serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap()
+    };
+    let (one, two) = (run("one-pass"), run("two-pass"));
+    // 60 steps lie in the first 0.1 s window; the t = 0.2-0.4 s means are empty here.
+    let window = |r: &serde_json::Value| r["fx_per_0_1s_window_n"][0].as_f64().unwrap();
+    let (a, b) = (window(&one), window(&two));
+    assert!(
+        a < 0.0,
+        "blade force {a} N: the blade never pushed into the bed"
+    );
+    assert_eq!(a.to_bits(), b.to_bits(), "one-pass {a} N, two-pass {b} N");
+    let bad = twin()
+        .args(["bench", "--step", "three-pass"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("three-pass"));
+}
+
+#[test]
 fn repose_reports_each_fill_and_their_mean_and_rejects_unknown_settings() {
     let out = succeed(
         twin()
