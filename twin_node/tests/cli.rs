@@ -71,27 +71,23 @@ fn sim_rejects_a_bad_scene_with_a_clear_message() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-#[test]
-fn bench_prints_one_json_object_per_run_with_the_documented_keys() {
-    let out = succeed(twin().args([
-        "bench",
-        "--format",
-        "json",
-        "--case",
-        "b",
-        "--rolling",
-        "cdt",
-        "--threads",
-        "1,2",
-        "--steps",
-        "20",
-        "--physics-steps",
-        "40",
-    ]));
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+/// `twin bench --format json --case b --steps 20 --physics-steps PHYSICS ARGS`: its JSON lines.
+fn bench_case_b_json(args: &[&str], physics_steps: u32) -> Vec<serde_json::Value> {
+    let out = succeed(
+        twin()
+            .args(["bench", "--format", "json", "--case", "b", "--steps", "20"])
+            .args(["--physics-steps", &physics_steps.to_string()])
+            .args(args),
+    );
+    String::from_utf8_lossy(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+        .collect()
+}
+
+#[test]
+fn bench_prints_one_json_object_per_run_with_the_documented_keys() {
+    let lines = bench_case_b_json(&["--rolling", "cdt", "--threads", "1,2"], 40);
     assert_eq!(lines.len(), 2);
     for (l, t) in lines.iter().zip([1, 2]) {
         for key in [
@@ -117,24 +113,8 @@ fn bench_prints_one_json_object_per_run_with_the_documented_keys() {
 #[test]
 fn bench_one_pass_and_two_pass_steps_give_the_same_blade_forces() {
     let run = |step: &str| -> serde_json::Value {
-        let out = succeed(twin().args([
-            "bench",
-            "--format",
-            "json",
-            "--case",
-            "b",
-            "--rolling",
-            "epsd2",
-            "--threads",
-            "2",
-            "--steps",
-            "20",
-            "--physics-steps",
-            "60",
-            "--step",
-            step,
-        ]));
-        serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap()
+        let args = ["--rolling", "epsd2", "--threads", "2", "--step", step];
+        bench_case_b_json(&args, 60).remove(0)
     };
     let (one, two) = (run("one-pass"), run("two-pass"));
     // 60 steps lie in the first 0.1 s window; the t = 0.2-0.4 s means are empty here.
