@@ -6,6 +6,7 @@
 //! force statistics are computed once, in the run with the most threads, and reported on every
 //! case-B line.
 
+use crate::stats::median;
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use dem_core::bench_case;
@@ -379,18 +380,6 @@ fn scaling_worker(a: &BenchArgs) -> Result<Vec<Vec<f64>>> {
     })
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 /// Runs [`scaling_worker`] in a child process with a pool of `threads`: per bed, the ns per
 /// particle-step of every round.
 fn child_scaling(
@@ -583,8 +572,8 @@ pub fn run(a: BenchArgs) -> Result<()> {
             };
             let mut r = child(&exe, job)?;
             let cost = mean(ns) / base;
-            let same_round: Vec<f64> = ns.iter().zip(&rounds[0]).map(|(x, b)| x / b).collect();
-            let med = median(same_round);
+            let mut same_round: Vec<f64> = ns.iter().zip(&rounds[0]).map(|(x, b)| x / b).collect();
+            let med = median(&mut same_round).unwrap_or(f64::NAN);
             r.cost_vs_smallest = Some(cost);
             r.cost_vs_smallest_median = Some(med);
             r.ns_per_particle_step_rounds = Some(ns.clone());

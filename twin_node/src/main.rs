@@ -19,6 +19,7 @@ mod ros;
 mod run_cmd;
 mod runtime;
 mod scene_run;
+mod stats;
 
 /// The harvester-twin digital twin of a vibrating root-tuber digging shovel.
 #[derive(Parser, Debug)]

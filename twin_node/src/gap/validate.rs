@@ -24,6 +24,7 @@ use super::emulator::{aux_plc_draught, Emulator, Magnitudes};
 use super::field::{FieldPoint, PointKind};
 use super::linalg::{quantise_n, Rng};
 use super::Result;
+use crate::stats::median;
 use serde::Serialize;
 
 /// What a trial injects.
@@ -191,19 +192,6 @@ pub struct SuiteScores {
     pub wall_s: f64,
     /// Every trial (JSON only).
     pub trials: Vec<Trial>,
-}
-
-fn median(v: &mut [f64]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(|a, b| a.total_cmp(b));
-    let n = v.len();
-    Some(if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    })
 }
 
 /// Generates one trial's "field" data from the truth emulator; with `aux`, one standstill row
