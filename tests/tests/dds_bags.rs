@@ -219,7 +219,12 @@ fn dds_replay_publishes_the_bag_on_its_schedule_with_clock_and_topic_filter() {
     let plc = peer["plc"].as_array().unwrap();
     assert_eq!(plc.len(), CYCLES as usize, "PLC status received: {peer}");
     assert_eq!(peer["wrench"].as_array().unwrap().len(), CYCLES as usize);
-    assert_eq!(peer["diagnostics"].as_array().unwrap().len(), 2);
+    assert_eq!(
+        peer["diagnostics"].as_array().unwrap().len(),
+        2,
+        "diagnostics: {}",
+        peer["diagnostics"]
+    );
     // Payloads pass unchanged.
     for (k, s) in plc.iter().enumerate() {
         let i = k as u32 + 1;
@@ -520,6 +525,10 @@ fn bad_replay_and_record_input_fails_clearly() {
     for rate in ["0", "NaN", "-2", "inf"] {
         let err = fails(&ns, &["replay", b, &format!("--rate={rate}")]);
         assert!(err.contains("--rate") && err.contains("above 0"), "{err}");
+    }
+    for flag in ["--delay", "--linger"] {
+        let err = fails(&ns, &["replay", b, &format!("{flag}=-1")]);
+        assert!(err.contains(flag) && err.contains("≥ 0"), "{err}");
     }
     let err = fails(&ns, &["replay", b, "--topics", "/harvester/plc/stat"]);
     assert!(err.contains("/harvester/plc/stat is not in"), "{err}");

@@ -9,7 +9,7 @@
 //!   recorded topic copied under a prefix (`/recorded/...`), so `twin compare BAG OUT` and
 //!   plots see both side by side.
 //! - without `--drive`: DDS replay like `ros2 bag play` (`--rate`, `--clock`, `--topics`,
-//!   `--delay`, `--discovery`), in [`crate::ros::playback`].
+//!   `--delay`, `--linger`, `--discovery`), in [`crate::ros::playback`].
 //!
 //! Times: a bag that starts within its first simulated second (a twin recording) keeps its
 //! times; any other bag (e.g. a field log stamped with wall-clock time) is replayed with
@@ -46,6 +46,10 @@ pub struct ReplayArgs {
     /// discovery to match running subscribers (samples sent before a match are lost).
     #[arg(long, default_value_t = 0.5)]
     pub delay: f64,
+    /// DDS replay: wall seconds the publishers stay after the last message, so that reliable
+    /// subscribers get the final samples (DDS sends them after `publish` returns).
+    #[arg(long, default_value_t = 0.5)]
+    pub linger: f64,
     /// DDS replay: discovery range, localhost (default) or subnet, as `twin run`
     /// (ROS_AUTOMATIC_DISCOVERY_RANGE is honoured when the flag is absent; ROS_DOMAIN_ID too).
     #[arg(long, env = "ROS_AUTOMATIC_DISCOVERY_RANGE")]
@@ -86,6 +90,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         clock: a.clock,
         topics: a.topics.clone(),
         delay_s: a.delay,
+        linger_s: a.linger,
         discovery: crate::ros::discovery::DiscoveryRange::resolve(a.discovery.as_deref())?,
         domain_id: crate::ros::discovery::domain_id(
             std::env::var("ROS_DOMAIN_ID").ok().as_deref(),

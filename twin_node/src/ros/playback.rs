@@ -16,7 +16,8 @@
 //!   fails with the reader's error (which names `twin bag recover`), never half-way through.
 //! - Discovery is that of `twin run` ([`super::discovery`], localhost by default). Samples
 //!   sent before a subscriber is matched are lost (volatile QoS, as with `ros2 bag play`), so
-//!   publishing starts `--delay` seconds after the publishers exist.
+//!   publishing starts `--delay` seconds after the publishers exist, and the publishers stay
+//!   `--linger` seconds after the last message.
 
 use super::discovery::{self, DiscoveryRange};
 use super::qos;
@@ -53,6 +54,9 @@ pub struct PlayOptions {
     pub topics: Vec<String>,
     /// Wall seconds between creating the publishers and the first message.
     pub delay_s: f64,
+    /// Wall seconds the publishers stay after the last message (reliable delivery of the
+    /// final samples happens after `publish` returns).
+    pub linger_s: f64,
     /// Who may discover the player.
     pub discovery: DiscoveryRange,
     /// DDS domain.
@@ -262,6 +266,9 @@ pub fn play(o: &PlayOptions, stop: &AtomicBool) -> Result<PlaySummary> {
     if !(o.delay_s.is_finite() && o.delay_s >= 0.0) {
         bail!("--delay {} must be a number of seconds ≥ 0", o.delay_s);
     }
+    if !(o.linger_s.is_finite() && o.linger_s >= 0.0) {
+        bail!("--linger {} must be a number of seconds ≥ 0", o.linger_s);
+    }
     let bag = Bag::open(&o.bag).with_context(|| format!("opening {}", o.bag.display()))?;
     let info = bag.info().clone();
     if info.message_count == 0 {
@@ -436,6 +443,11 @@ pub fn play(o: &PlayOptions, stop: &AtomicBool) -> Result<PlaySummary> {
         .map(|t| (t.name.clone(), t.count.clone()))
         .collect();
 
+    // Dropping a writer right after its last write can lose that sample to a reliable
+    // reader (seen: the bag's last /diagnostics, about one replay in ten).
+    if !interrupted {
+        sleep_until(Instant::now() + Duration::from_secs_f64(o.linger_s), stop);
+    }
     // Tear down inside out while the participant still runs (as the twin's node does):
     // publishers, then the node, whose drop stops the spinner.
     for t in &mut tracks {
@@ -512,6 +524,7 @@ mod tests {
             clock: false,
             topics: vec![],
             delay_s: 0.0,
+            linger_s: 0.0,
             discovery: DiscoveryRange::Localhost,
             domain_id: 0,
         }
