@@ -208,6 +208,8 @@ impl ParallelBond {
     /// Time-step bound 0.2 · 2π √(m_min/(S_n A)) of the bond's axial spring (reference §10),
     /// `m_min` the smallest bonded mass, `r_b` the largest bond radius. The bending and twist
     /// springs are softer relative to a sphere's inertia for λ ≤ 1, so the axial one governs.
+    /// This is a spring on a fixed base; the engine bounds the whole bonded network (a chain's
+    /// highest mode is 2× stiffer), see `SimulationBuilder::build`.
     pub fn critical_time_step(&self, m_min: f64, r_b: f64) -> f64 {
         0.2 * std::f64::consts::TAU
             * (m_min / (self.normal_stiffness_per_area * Self::area(r_b))).sqrt()

@@ -309,6 +309,19 @@ impl SimulationBuilder {
         }
         let rayleigh = rayleigh_time(&particles, &self.materials);
         let mut bonds = Vec::with_capacity(self.bonds.len());
+        // The bonded network's stiffest mode: ω_max² is at most the largest row sum of the
+        // mass-normalised axial stiffness matrix (Gershgorin), Σ_j S_n A (1/m_i + 1/√(m_i m_j)).
+        // The reference's bound 0.2·2π√(m_min/(S_n A)) is this for a single spring on a fixed
+        // base; a free pair is √2 stiffer and a chain (a stem, a root) 2× stiffer, and at the
+        // single-spring step a bonded stem chain blew up (tests/digging.rs, crop).
+        let mut stiffness_row = vec![
+            0.0f64;
+            if self.bonds.is_empty() {
+                0
+            } else {
+                particles.len()
+            }
+        ];
         let mut bond_dt = f64::INFINITY;
         if !self.bonds.is_empty() {
             let index: std::collections::HashMap<u64, u32> = particles
@@ -332,15 +345,23 @@ impl SimulationBuilder {
                     )));
                 }
                 let bp = &self.bond_params[k as usize];
-                let r_b = bp.radius(particles.radius[i as usize], particles.radius[j as usize]);
-                let m = particles.mass[i as usize].min(particles.mass[j as usize]);
-                bond_dt = bond_dt.min(bp.critical_time_step(m, r_b));
+                let (iu, ju) = (i as usize, j as usize);
+                let r_b = bp.radius(particles.radius[iu], particles.radius[ju]);
+                let ks = bp.normal_stiffness_per_area * ParallelBond::area(r_b);
+                let (mi, mj) = (particles.mass[iu], particles.mass[ju]);
+                let cross = ks / (mi * mj).sqrt();
+                stiffness_row[iu] += ks / mi + cross;
+                stiffness_row[ju] += ks / mj + cross;
                 bonds.push(BondEntry {
                     i,
                     j,
                     params: k,
                     state: BondState::default(),
                 });
+            }
+            let w2 = stiffness_row.iter().copied().fold(0.0, f64::max);
+            if w2 > 0.0 {
+                bond_dt = 0.2 * std::f64::consts::TAU / w2.sqrt();
             }
         }
         self.law

@@ -158,3 +158,61 @@ fn a_bonded_plant_resting_on_the_floor_holds_together() {
         .fold(f64::INFINITY, f64::min);
     assert!(zmin > -1e-3 && zmin < 0.01, "lowest point {zmin}");
 }
+
+/// Largest speed along a free chain of `n` bonded spheres started in its highest mode
+/// (neighbours moving apart and together), after `steps` steps of `step` (`None`: the
+/// engine's own); returns (that speed, the step used).
+fn chain_in_highest_mode(n: u64, step: Option<f64>, steps: u64) -> (f64, f64) {
+    let (r, v0) = (0.005, 1e-3);
+    // Soft spheres a hair apart: the bonds alone set the step, and no contact acts.
+    let table = MaterialTable::new(vec![Material::new("stem", 1000.0, 1e5, 0.3)], &[]).unwrap();
+    let d = Domain {
+        lo: [-1.0; 3],
+        hi: [1.0; 3],
+        periodic: [false; 3],
+    };
+    let particles: Vec<ParticleInit> = (0..n)
+        .map(|k| ParticleInit {
+            vel: Vec3::new(if k % 2 == 0 { v0 } else { -v0 }, 0.0, 0.0),
+            ..ParticleInit::at_rest(
+                k,
+                Vec3::new(k as f64 * (2.0 * r + 2e-4) - 0.5, 0.0, 0.0),
+                r,
+                0,
+            )
+        })
+        .collect();
+    let mut b = SimulationBuilder::new(table, ContactLaw::default(), d)
+        .gravity(Vec3::zeros())
+        .particles(particles)
+        .bonds(bond(), (1..n).map(|k| (k - 1, k)));
+    if let Some(dt) = step {
+        b = b.time_step(TimeStep::Fixed(dt));
+    }
+    let mut sim = b.build().unwrap();
+    let dt = sim.dt();
+    sim.run(steps).unwrap();
+    let vmax = sim
+        .particles
+        .vel
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, f64::max);
+    (vmax, dt)
+}
+
+#[test]
+fn a_bonded_chain_is_stable_at_the_engines_step_and_not_at_the_single_spring_bound() {
+    let r: f64 = 0.005;
+    let m = 1000.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let single = bond().critical_time_step(m, r);
+    let (v, dt) = chain_in_highest_mode(20, None, 3000);
+    // A chain's highest mode is 2√(S_n A/m): the step is 0.2·2π over that.
+    let k = 1e9 * std::f64::consts::PI * r * r;
+    let want = 0.2 * std::f64::consts::TAU / (4.0 * k / m).sqrt();
+    assert!((dt - want).abs() < 1e-9 * want, "dt {dt} vs {want}");
+    assert!(v < 3e-3, "bounded at the engine's step: {v} m/s");
+    // The reference's single-spring bound lets the same chain blow up.
+    let (v, _) = chain_in_highest_mode(20, Some(single), 3000);
+    assert!(v > 1.0, "unstable at {single} s: {v} m/s");
+}
