@@ -1,5 +1,5 @@
 //! Quick look at a digging strip: tile generation, particle count, step, real-time factor,
-//! mean draught. `cargo run --release -p dem_core --example digging_probe -- twin clay 10 2 4`
+//! mean draught (`CROP=1`: with plants). `cargo run --release -p dem_core --example digging_probe -- twin clay 10 2 4`
 use dem_core::digging::FreshSoil;
 use dem_core::plant::{Plant, PlantConfig, Preset, Setpoints};
 use dem_core::shovel::ShovelSpec;
@@ -19,6 +19,9 @@ fn main() {
     let mut spec = preset.digging_spec(&soil, shovel);
     if let Ok(z) = std::env::var("DAMPING") {
         spec.hysteretic_damping = Some(z.parse().unwrap());
+    }
+    if std::env::var("CROP").is_ok() {
+        spec.crop = Some(preset.crop());
     }
     if let Ok(a) = std::env::var("AMPLITUDE") {
         spec.set_edge_amplitude(a.parse().unwrap()).unwrap();
@@ -51,8 +54,28 @@ fn main() {
     let mut sum = 0.0;
     let mut n = 0;
     let mut k = 0;
+    let mut fast_seen = 0;
     while p.time() < dur {
-        if let Some(s) = p.step().unwrap() {
+        let stepped = p.step().unwrap();
+        if std::env::var("FAST").is_ok() && fast_seen < 8 {
+            let sim = p.strip().simulation();
+            let q = &sim.particles;
+            if let Some(i) = (0..q.len()).find(|&i| q.vel[i].norm() > 3.0) {
+                fast_seen += 1;
+                println!(
+                    "fast: t {:.4} id {} v {:.2?} at x-edge {:.3} y {:.3} z {:.3} r {:.4} exch {:?}",
+                    p.time(),
+                    q.id[i],
+                    q.vel[i].as_slice(),
+                    q.pos[i].x - p.strip().edge_x(),
+                    q.pos[i].y,
+                    q.pos[i].z,
+                    q.radius[i],
+                    p.strip().exchanges()
+                );
+            }
+        }
+        if let Some(s) = stepped {
             k += 1;
             if p.time() > 1.0 {
                 sum += p.hitch_force();
@@ -61,14 +84,17 @@ fn main() {
             if k % 5 == 0 {
                 let l = p.tool_load();
                 println!(
-                    "t {:.2} plc {:.0} N, F {:.0} {:.0}, n {} exch {:?} transl {:.1} kg/s",
+                    "t {:.2} plc {:.0} N, F {:.0} {:.0}, n {} exch {:?} transl {:.1} kg/s (crop {:.2}, {} plants) wall {:.0} s",
                     s.time_s,
                     s.draught_n,
                     l.draught_n,
                     l.vertical_n,
                     p.strip().simulation().particles.len(),
                     p.strip().exchanges(),
-                    p.strip().translocation_rate()
+                    p.strip().translocation_rate(),
+                    p.strip().crop_translocation_rate(),
+                    p.strip().plants_placed(),
+                    t1.elapsed().as_secs_f64()
                 );
             }
         }
@@ -97,6 +123,21 @@ fn main() {
             );
         }
     }
+    let fast = (0..sim.particles.len())
+        .max_by(|&a, &b| {
+            sim.particles.vel[a]
+                .norm()
+                .total_cmp(&sim.particles.vel[b].norm())
+        })
+        .unwrap_or(0);
+    println!(
+        "fastest: {:.2} m/s at {:?} (edge {:.3}), radius {:.4}, material {}",
+        sim.particles.vel[fast].norm(),
+        sim.particles.pos[fast],
+        edge,
+        sim.particles.radius[fast],
+        sim.particles.material[fast]
+    );
     let w = t1.elapsed().as_secs_f64();
     let st = sim.stats();
     let np = sim.particles.len() as f64;

@@ -26,6 +26,7 @@
 
 use crate::bond::ParallelBond;
 use crate::contact::{CohesionModel, ContactLaw};
+use crate::crop::{CropMaterials, Plant, PlantSpec};
 use crate::domain::Domain;
 use crate::material::MaterialTable;
 use crate::particles::{ParticleInit, Particles};
@@ -117,6 +118,133 @@ pub struct DiggingSpec {
     /// resists rolling as a sphere cannot. See [`DIMER_BOND_STIFFNESS`].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dimer_fraction: Option<f64>,
+    /// Plants in the soil (`None`: no crop). Needs a soil whose material set has tuber,
+    /// root and stem materials and bond parameters (the sandy loam).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crop: Option<StripCrop>,
+}
+
+/// The crop of a strip: the field's Jerusalem-artichoke plants ([`crate::crop`]) at the
+/// field's plants per area. The strip holds one plant per `spacing[0] · spacing[1]` m² of
+/// ground: plant k sits at x = (k + ½) · spacing[0] · spacing[1] / strip width (ground
+/// frame), at a pseudo-random y and yaw from the spec's seed, with its tuber centre
+/// `tuber_depth` below the surface. A plant goes in once the soil front has passed its
+/// farthest member; the soil grains in its way are removed (as a soil bin plants them).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct StripCrop {
+    /// Plant geometry (field: 5.5 mm roots, 100 mm long; a 70 mm tuber).
+    pub plant: PlantSpec,
+    /// Field grid along and across the travel, m (0.829 × 0.425).
+    pub spacing: [f64; 2],
+    /// Tuber depth below the surface, m (0.15).
+    pub tuber_depth: f64,
+    /// Cap on the plant materials' shear modulus, Pa (`None`: the study's). The stem's
+    /// 2.72e8 Pa on a light 250 kg/m³ stem gives the shortest Rayleigh time of the model,
+    /// 23× shorter than the twin's sandy-loam grains'; the twin caps it at the plant tissue's measured
+    /// stiffness (tuber 4.23e6, root 4.78e6 Pa).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_shear_modulus: Option<f64>,
+    /// Factor k of the bonds' coarse-graining rule ([`ParallelBond::coarse_grained`]: the
+    /// stiffness per area ÷ k) for a plant built k× coarser than the field's (1: the study's
+    /// bonds).
+    pub bond_coarse_graining: f64,
+}
+
+impl Default for StripCrop {
+    fn default() -> Self {
+        Self {
+            plant: PlantSpec::default(),
+            spacing: [0.829, 0.425],
+            tuber_depth: 0.15,
+            max_shear_modulus: None,
+            bond_coarse_graining: 1.0,
+        }
+    }
+}
+
+/// Names of the plant materials in a material set.
+const CROP_MATERIALS: [&str; 3] = ["tuber", "root", "stem"];
+
+impl StripCrop {
+    /// Distance between plants along the strip, m, for a strip `width` m wide.
+    pub fn row_spacing(&self, width: f64) -> f64 {
+        self.spacing[0] * self.spacing[1] / width
+    }
+
+    /// Plant `k` (ids from `first_id`), y wrapped into the strip `[−width/2, width/2)`.
+    fn plant(&self, k: i64, width: f64, seed: u64, mats: CropMaterials, first_id: u64) -> Plant {
+        let h = |salt: u64| {
+            let z = (seed ^ salt ^ (k as u64).wrapping_mul(0xD1B5_4A32_D192_ED03))
+                .wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            ((z ^ (z >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let centre = Vec3::new(
+            (k as f64 + 0.5) * self.row_spacing(width),
+            (h(0x5EED_0001) - 0.5) * width,
+            -self.tuber_depth,
+        );
+        let mut p = self.plant.build(
+            centre,
+            2.0 * std::f64::consts::PI * h(0x5EED_0002),
+            mats,
+            first_id,
+        );
+        for m in &mut p.particles {
+            m.pos.y = wrap(m.pos.y, width);
+        }
+        p
+    }
+
+    /// Largest horizontal distance of a member's surface from the tuber centre, m.
+    pub fn reach(&self) -> f64 {
+        let mats = CropMaterials {
+            tuber: 0,
+            root: 0,
+            stem: 0,
+        };
+        let p = self.plant.build(Vec3::zeros(), 0.0, mats, 0);
+        p.particles
+            .iter()
+            .map(|m| (m.pos.x * m.pos.x + m.pos.y * m.pos.y).sqrt() + m.radius)
+            .fold(0.0, f64::max)
+    }
+
+    fn validate(&self, width: f64) -> Result<(), DiggingError> {
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        if let Some(g) = self.max_shear_modulus.filter(|g| !ok(*g)) {
+            return Err(DiggingError::Invalid(format!(
+                "crop: max_shear_modulus {g} must be a positive modulus in Pa (e.g. 5e6)"
+            )));
+        }
+        if !(self.bond_coarse_graining.is_finite() && self.bond_coarse_graining >= 1.0) {
+            return Err(DiggingError::Invalid(format!(
+                "crop: bond_coarse_graining {} must be a factor ≥ 1 (1: the study's bonds)",
+                self.bond_coarse_graining
+            )));
+        }
+        if !(ok(self.spacing[0]) && ok(self.spacing[1]) && ok(self.tuber_depth)) {
+            return Err(DiggingError::Invalid(format!(
+                "crop: spacing {:?} and tuber_depth {} must be positive lengths (field: [0.829, 0.425] and 0.15)",
+                self.spacing, self.tuber_depth
+            )));
+        }
+        let across = 2.0 * self.reach();
+        if width < across + 0.02 {
+            return Err(DiggingError::Invalid(format!(
+                "crop: a plant is {across:.3} m across, so the {width} m strip would hold it \
+                 next to its own periodic image: use a strip at least {:.2} m wide \
+                 (--strip-width, a whole number of the tool's periods)",
+                across + 0.02
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// y wrapped into `[−width/2, width/2)`.
+fn wrap(y: f64, width: f64) -> f64 {
+    y - width * ((y + 0.5 * width) / width).floor()
 }
 
 /// Normal stiffness per bond area of the glue of a dimer at 20 mm grains, N/m³ (shear: half).
@@ -147,6 +275,7 @@ impl Default for DiggingSpec {
             cohesion_scale: 1.0,
             mechanism: VibrationMechanism::default(),
             dimer_fraction: None,
+            crop: None,
         }
     }
 }
@@ -171,10 +300,37 @@ impl DiggingSpec {
         Ok(())
     }
 
-    /// Strip width actually used, m.
+    /// Strip width actually used, m: as given, else two periods of the tool (0.2 m for a tool
+    /// uniform in y), widened with a crop to the fewest whole periods (5 cm steps) that hold
+    /// a plant clear of its periodic image.
     pub fn strip_width(&self) -> f64 {
-        self.strip_width
-            .unwrap_or_else(|| self.shovel.y_period().map_or(0.2, |p| 2.0 * p))
+        if let Some(w) = self.strip_width {
+            return w;
+        }
+        let period = self.shovel.y_period();
+        let base = period.map_or(0.2, |p| 2.0 * p);
+        match &self.crop {
+            None => base,
+            Some(c) => {
+                let need = 2.0 * c.reach() + 0.02;
+                let step = period.unwrap_or(0.05);
+                if base >= need {
+                    base
+                } else {
+                    (need / step).ceil() * step
+                }
+            }
+        }
+    }
+
+    /// Soil kept ahead of the cutting edge, m: `ahead`, and with a crop at least two plant
+    /// reaches and 5 cm more, so that a plant (placed once the soil front has passed its
+    /// farthest member) goes in wholly ahead of the edge.
+    pub fn soil_ahead(&self) -> f64 {
+        match &self.crop {
+            None => self.ahead,
+            Some(c) => self.ahead.max(2.0 * c.reach() + 0.05),
+        }
     }
 
     /// Checks the parameters, naming the first bad one.
@@ -225,6 +381,32 @@ impl DiggingSpec {
                 self.tile_length
             )));
         }
+        if let Some(c) = &self.crop {
+            let set = MaterialSet::builtin(&self.soil)?;
+            for n in CROP_MATERIALS {
+                if !set.materials.iter().any(|m| m.name == n) {
+                    return Err(DiggingError::Invalid(format!(
+                        "soil '{}' has no '{n}' material for the crop: plants grow in the sandy loam (--soil sandy-loam)",
+                        self.soil
+                    )));
+                }
+            }
+            if set.bonds.is_none() {
+                return Err(DiggingError::Invalid(format!(
+                    "soil '{}' has no bond parameters for the crop",
+                    self.soil
+                )));
+            }
+            c.validate(self.strip_width())?;
+            if c.tuber_depth + 0.05 >= self.bed_depth {
+                return Err(DiggingError::Invalid(format!(
+                    "crop: tubers at {} m need a bed deeper than {} m (bed_depth {})",
+                    c.tuber_depth,
+                    c.tuber_depth + 0.05,
+                    self.bed_depth
+                )));
+            }
+        }
         self.shovel.validate()?;
         Ok(())
     }
@@ -244,6 +426,13 @@ impl DiggingSpec {
             (self.hysteretic_damping, &mut set.contact.normal)
         {
             h.damping_factor = z;
+        }
+        if let Some(cap) = self.crop.as_ref().and_then(|c| c.max_shear_modulus) {
+            for m in &mut set.materials {
+                if CROP_MATERIALS.contains(&m.name.as_str()) {
+                    m.youngs_modulus = m.youngs_modulus.min(2.0 * (1.0 + m.poisson_ratio) * cap);
+                }
+            }
         }
         match &mut set.contact.cohesion {
             CohesionModel::None => {}
@@ -469,6 +658,95 @@ pub struct DiggingStrip {
     soil_steel_friction: f64,
     exchanges: u64,
     removed: u64,
+    crop: Option<CropState>,
+    /// [`DiggingSpec::soil_ahead`], m.
+    ahead: f64,
+    /// How far the tile's grains reach past its end, m: the end wall's clearance.
+    overhang: f64,
+}
+
+/// The crop of a running strip: what it is made of and the next plant to place.
+#[derive(Clone, Debug)]
+struct CropState {
+    spec: StripCrop,
+    mats: CropMaterials,
+    /// Index of the plants' bond parameter set in the engine.
+    bond_set: u16,
+    /// Index k of the next plant (x = (k + ½) · row spacing).
+    next: i64,
+    reach: f64,
+    width: f64,
+    seed: u64,
+    placed: u64,
+}
+
+impl CropState {
+    fn x_of(&self, k: i64) -> f64 {
+        (k as f64 + 0.5) * self.spec.row_spacing(self.width)
+    }
+
+    /// The plants not placed yet whose members all lie before `front`, ids from `next_id`.
+    fn due(&mut self, front: f64, next_id: &mut u64) -> Vec<Plant> {
+        let mut out = Vec::new();
+        while self.x_of(self.next) + self.reach <= front {
+            let p = self
+                .spec
+                .plant(self.next, self.width, self.seed, self.mats, *next_id);
+            *next_id += p.particles.len() as u64;
+            self.next += 1;
+            self.placed += 1;
+            out.push(p);
+        }
+        out
+    }
+}
+
+/// Ids of the grains of `add` that overlap a particle of `p` by more than 0.5 % of the two
+/// radii (y periodic with `width`).
+fn seam_clashes(p: &Particles, add: &[ParticleInit], width: f64) -> std::collections::HashSet<u64> {
+    let Some(lo) = add.iter().map(|q| q.pos.x - q.radius).reduce(f64::min) else {
+        return Default::default();
+    };
+    let r_max = add.iter().map(|q| q.radius).fold(0.0, f64::max);
+    let old: Vec<usize> = (0..p.len())
+        .filter(|&i| p.pos[i].x + p.radius[i] > lo)
+        .collect();
+    add.iter()
+        .filter(|q| q.pos.x - q.radius < lo + 2.0 * r_max)
+        .filter(|q| {
+            old.iter().any(|&i| {
+                let d = p.pos[i] - q.pos;
+                let dy = d.y - width * (d.y / width).round();
+                let reach = 0.995 * (p.radius[i] + q.radius);
+                d.x * d.x + dy * dy + d.z * d.z < reach * reach
+            })
+        })
+        .map(|q| q.id)
+        .collect()
+}
+
+/// Whether a sphere (c, r) overlaps a plant member, y periodic with `width`.
+fn overlaps_members(members: &[ParticleInit], c: &Vec3, r: f64, width: f64) -> bool {
+    members.iter().any(|m| {
+        let d = m.pos - c;
+        let dy = d.y - width * (d.y / width).round();
+        d.x * d.x + dy * dy + d.z * d.z < (m.radius + r) * (m.radius + r)
+    })
+}
+
+/// The members and bonds (ids, bond set `set`) of plants.
+fn plant_parts(plants: &[Plant], set: u16) -> (Vec<ParticleInit>, Vec<(u64, u64, u16)>) {
+    let mut members = Vec::new();
+    let mut bonds = Vec::new();
+    for p in plants {
+        bonds.extend(
+            p.bonds
+                .iter()
+                .map(|&(a, b)| (p.particles[a].id, p.particles[b].id, set)),
+        );
+        members.extend_from_slice(&p.particles);
+    }
+    (members, bonds)
 }
 
 impl DiggingStrip {
@@ -488,7 +766,18 @@ impl DiggingStrip {
             )));
         }
         let (set, law) = spec.materials()?;
-        let table: MaterialTable = set.table()?;
+        let mut table: MaterialTable = set.table()?;
+        if spec.crop.is_some() {
+            // A plant holds together by its bonds; JKR adhesion between its own touching
+            // members would add a stiff attraction in parallel with every bond. Soil still
+            // sticks to the plant.
+            let crop: Vec<u16> = CROP_MATERIALS.iter().filter_map(|n| table.id(n)).collect();
+            for &a in &crop {
+                for &b in &crop {
+                    table.set_pair_cohesion_scale(a, b, 0.0);
+                }
+            }
+        }
         let soil = table.id("soil").ok_or_else(|| {
             DiggingError::Invalid(format!("soil '{}' has no 'soil' material", spec.soil))
         })?;
@@ -501,7 +790,16 @@ impl DiggingStrip {
         motion.mechanism.pivot = [shovel.pivot.x, shovel.pivot.y, shovel.pivot.z];
         let soil_steel_friction = table.pair(soil, steel).friction;
         let x_back = shovel.rear_x - spec.behind;
-        let front_target = spec.ahead;
+        let ahead = spec.soil_ahead();
+        let front_target = ahead;
+        // Grains near the tile's end reach past it (the tile is periodic in x): the end wall
+        // stands clear of them, or it would push each new copy's last grains out at metres
+        // per second (it did: 6–8 m/s in the sandy loam, a rebuild every 3 steps).
+        let overhang = tile
+            .particles
+            .iter()
+            .map(|p| p.pos.x + p.radius - tile.length)
+            .fold(0.0, f64::max);
         // Tile copies from behind the tool to `ahead` in front of the edge.
         let mut particles = Vec::new();
         let mut bonds = Vec::new();
@@ -520,42 +818,64 @@ impl DiggingStrip {
         });
         let kept: std::collections::HashSet<u64> = particles.iter().map(|p| p.id).collect();
         bonds.retain(|(a, b)| kept.contains(a) && kept.contains(b));
+        let mut crop = match &spec.crop {
+            None => None,
+            Some(c) => {
+                let id = |n: &str| {
+                    table.id(n).ok_or_else(|| {
+                        DiggingError::Invalid(format!(
+                            "soil '{}' has no '{n}' material for the crop: plants grow in the sandy loam",
+                            spec.soil
+                        ))
+                    })
+                };
+                let mats = CropMaterials {
+                    tuber: id(CROP_MATERIALS[0])?,
+                    root: id(CROP_MATERIALS[1])?,
+                    stem: id(CROP_MATERIALS[2])?,
+                };
+                let mut st = CropState {
+                    reach: c.reach(),
+                    spec: c.clone(),
+                    mats,
+                    bond_set: 0,
+                    next: 0,
+                    width,
+                    seed: spec.seed,
+                    placed: 0,
+                };
+                st.next = ((x_back + st.reach) / c.row_spacing(width) - 0.5).ceil() as i64;
+                Some(st)
+            }
+        };
+        let mut plant_bonds = Vec::new();
+        if let Some(c) = crop.as_mut() {
+            // A plant in the tool's starting position is left out (the carving's rule).
+            let plants: Vec<Plant> = c
+                .due(x, &mut next_id)
+                .into_iter()
+                .filter(|p| {
+                    !p.particles
+                        .iter()
+                        .any(|m| touches_mesh(tool_mesh, &m.pos, m.radius * 1.05))
+                })
+                .collect();
+            let (members, b) = plant_parts(&plants, 0);
+            particles.retain(|q| !overlaps_members(&members, &q.pos, q.radius, width));
+            particles.extend(members);
+            plant_bonds = b.into_iter().map(|(a, b, _)| (a, b)).collect();
+        }
         let domain = Domain {
             lo: [x_back - 0.5, -0.5 * width, tile.floor_z - 0.1],
             hi: [front_target + tile.length + 0.5, 0.5 * width, 1.0],
             periodic: [false, true, false],
         };
-        let mut b = SimulationBuilder::new(table, law, domain)
-            .particles(particles)
-            .time_step(TimeStep::RayleighFraction(spec.rayleigh_fraction))
-            // Fastest impacts: the tool's forward plus vibration speed (≤ 8 km/h + 2π·20 Hz·
-            // 15 mm ≈ 4 m/s), not a free fall across the (tall, mostly empty) box.
-            .impact_velocity(4.0)
-            .wall(Wall::plane(
-                "floor",
-                Vec3::new(0.0, 0.0, tile.floor_z),
-                Vec3::z(),
-                steel,
-            ))
-            .wall(Wall::new(
-                "front",
-                crate::wall::WallShape::Plane {
-                    point: Vec3::zeros(),
-                    normal: -Vec3::x(),
-                },
-                steel,
-                Some(Box::new(front_at(x))),
-            ))
-            .wall(Wall::mesh(
-                "shovel",
-                shovel.mesh.clone(),
-                steel,
-                Some(Box::new(motion)),
-            ));
-        if !bonds.is_empty() {
-            // A tile's bonds are its dimers' glue when the spec asks for dimers (tiles hold no
-            // crop), else the soil's own bonds.
-            let bp = if spec.dimer_fraction.is_some_and(|f| f > 0.0) {
+        let soil_bonds = if bonds.is_empty() {
+            None
+        } else {
+            // A tile's bonds are its dimers' glue when the spec asks for dimers, else the
+            // soil's own bonds.
+            Some(if spec.dimer_fraction.is_some_and(|f| f > 0.0) {
                 let s_n = DIMER_BOND_STIFFNESS * 0.02 / spec.base_radius;
                 ParallelBond {
                     normal_stiffness_per_area: s_n,
@@ -571,10 +891,68 @@ impl DiggingStrip {
                     )
                 })?;
                 bp.coarse_grained((spec.base_radius / CALIBRATION_RADIUS).max(1.0))
-            };
-            b = b.bonds(bp, bonds);
+            })
+        };
+        let crop_bonds = match &crop {
+            None => None,
+            Some(c) => Some(
+                set.bonds
+                    .ok_or_else(|| {
+                        DiggingError::Invalid(format!(
+                            "soil '{}' has no bond parameters for the crop",
+                            spec.soil
+                        ))
+                    })?
+                    .coarse_grained(c.spec.bond_coarse_graining),
+            ),
+        };
+        if let Some(c) = crop.as_mut() {
+            c.bond_set = u16::from(soil_bonds.is_some());
         }
-        let sim = b.build()?;
+        let builder = |step: TimeStep| {
+            let mut b = SimulationBuilder::new(table.clone(), law, domain)
+                .particles(particles.clone())
+                .time_step(step)
+                // Fastest impacts: the tool's forward plus vibration speed (≤ 8 km/h + 2π·20 Hz·
+                // 15 mm ≈ 4 m/s), not a free fall across the (tall, mostly empty) box.
+                .impact_velocity(4.0)
+                .wall(Wall::plane(
+                    "floor",
+                    Vec3::new(0.0, 0.0, tile.floor_z),
+                    Vec3::z(),
+                    steel,
+                ))
+                .wall(Wall::new(
+                    "front",
+                    crate::wall::WallShape::Plane {
+                        point: Vec3::zeros(),
+                        normal: -Vec3::x(),
+                    },
+                    steel,
+                    Some(Box::new(front_at(x + overhang))),
+                ))
+                .wall(Wall::mesh(
+                    "shovel",
+                    shovel.mesh.clone(),
+                    steel,
+                    Some(Box::new(motion)),
+                ));
+            if let Some(bp) = soil_bonds {
+                b = b.bonds(bp, bonds.iter().copied());
+            }
+            if let Some(bp) = crop_bonds {
+                b = b.bonds(bp, plant_bonds.iter().copied());
+            }
+            b
+        };
+        let mut sim = builder(TimeStep::RayleighFraction(spec.rayleigh_fraction)).build()?;
+        if let (Some(c), Some(bp)) = (&crop, crop_bonds) {
+            // Plants enter later: the step must resolve them from the start.
+            let dt = crop_time_step(c, bp, &table, law, spec, steel, soil)?;
+            if dt < sim.dt() {
+                sim = builder(TimeStep::Fixed(dt)).build()?;
+            }
+        }
         let tool = sim.wall_index("shovel").expect("shovel wall");
         let front = sim.wall_index("front").expect("front wall");
         Ok(Self {
@@ -594,6 +972,9 @@ impl DiggingStrip {
             soil_steel_friction,
             exchanges: 0,
             removed: 0,
+            crop,
+            ahead,
+            overhang,
         })
     }
 
@@ -678,7 +1059,7 @@ impl DiggingStrip {
     pub fn step(&mut self) -> Result<(), DiggingError> {
         self.sim.step()?;
         let edge = self.edge_x();
-        if edge + self.spec.ahead > self.front_x {
+        if edge + self.ahead > self.front_x {
             self.exchange(edge)?;
         }
         Ok(())
@@ -687,22 +1068,52 @@ impl DiggingStrip {
     fn exchange(&mut self, edge: f64) -> Result<(), DiggingError> {
         let mut add = Vec::new();
         let mut bonds = Vec::new();
-        while edge + self.spec.ahead > self.front_x {
+        while edge + self.ahead > self.front_x {
             let (p, b) = tile_copy(&self.tile, self.front_x, &mut self.next_id);
             add.extend(p);
             bonds.extend(b.into_iter().map(|(a, b)| (a, b, 0u16)));
             self.front_x += self.tile.length;
         }
         // The end wall that holds the soil face moves to the new front with the new tile.
-        self.sim
-            .set_wall_kinematics(self.front, Some(Box::new(front_at(self.front_x))));
+        self.sim.set_wall_kinematics(
+            self.front,
+            Some(Box::new(front_at(self.front_x + self.overhang))),
+        );
+        let width = self.tile.width;
+        // The soil face relaxed since the tile was settled: a new grain that overlaps the old
+        // soil by more than a resting contact (0.5 % of the radii; 0.4 % under 0.3 m of soil)
+        // is left out, or the pair would fly apart (it did: grains at the seam shot back at
+        // 8–16 m/s; 2 % still let one go at 5 m/s).
+        let seam = seam_clashes(&self.sim.particles, &add, width);
+        if !seam.is_empty() {
+            add.retain(|q| !seam.contains(&q.id));
+            bonds.retain(|(a, b, _)| !seam.contains(a) && !seam.contains(b));
+        }
         let x_back = edge + self.shovel.rear_x - self.spec.behind;
         let floor = self.tile.floor_z - 0.05;
         let x_far = self.front_x + 0.5;
-        let remove = move |p: &Particles, i: usize| {
+        let mut members = Vec::new();
+        if let Some(c) = self.crop.as_mut() {
+            let plants = c.due(self.front_x, &mut self.next_id);
+            let (m, b) = plant_parts(&plants, c.bond_set);
+            add.retain(|q| !overlaps_members(&m, &q.pos, q.radius, width));
+            bonds.extend(b);
+            members = m;
+        }
+        let (lo, hi) = members.iter().fold((f64::MAX, f64::MIN), |(lo, hi), m| {
+            (lo.min(m.pos.x - m.radius), hi.max(m.pos.x + m.radius))
+        });
+        let remove = |p: &Particles, i: usize| {
             let x = p.pos[i];
-            x.x < x_back || x.z < floor || x.x > x_far || x.z > 2.0
+            x.x < x_back
+                || x.z < floor
+                || x.x > x_far
+                || x.z > 2.0
+                || (x.x + p.radius[i] > lo
+                    && x.x - p.radius[i] < hi
+                    && overlaps_members(&members, &x, p.radius[i], width))
         };
+        add.extend_from_slice(&members);
         let (r, _) = self.sim.exchange_particles(remove, &add, &bonds)?;
         self.exchanges += 1;
         self.removed += r as u64;
@@ -724,6 +1135,11 @@ impl DiggingStrip {
     /// mass flux through the plane of the rear lip (moving with the tool) of the soil above
     /// the lip's height, Σ m (v_tool − v_x) / Δx over a slab of Δx = 0.1 m behind the lip.
     pub fn translocation_rate(&self) -> f64 {
+        self.flux_over_lip(|_| true)
+    }
+
+    /// [`DiggingStrip::translocation_rate`] of the particles whose material passes `of`.
+    fn flux_over_lip(&self, of: impl Fn(u16) -> bool) -> f64 {
         let t = self.sim.time();
         let (edge, v_tool, _, _) = self.motion.at(t);
         let rear = edge + self.shovel.rear_x;
@@ -733,7 +1149,7 @@ impl DiggingStrip {
         let mut flux = 0.0;
         for i in 0..p.len() {
             let x = p.pos[i];
-            if x.x <= rear && x.x > rear - slab && x.z > lip {
+            if x.x <= rear && x.x > rear - slab && x.z > lip && of(p.material[i]) {
                 flux += p.mass[i] * (v_tool - p.vel[i].x);
             }
         }
@@ -797,7 +1213,7 @@ impl DiggingStrip {
     pub fn velocity_field(&self, cell: f64) -> SectionGrid {
         let edge = self.edge_x();
         let x0 = self.shovel.rear_x - self.spec.behind;
-        let x1 = self.spec.ahead;
+        let x1 = self.ahead;
         let z0 = self.tile.floor_z;
         let z1 = 0.3;
         let nx = ((x1 - x0) / cell).ceil().max(1.0) as usize;
@@ -834,6 +1250,23 @@ impl DiggingStrip {
     pub fn fresh_bulk_density(&self) -> f64 {
         self.tile.bulk_density
     }
+
+    /// Plants placed in the soil so far (0 without crop).
+    pub fn plants_placed(&self) -> u64 {
+        self.crop.as_ref().map_or(0, |c| c.placed)
+    }
+
+    /// The crop's share of [`DiggingStrip::translocation_rate`], kg/s over the working width
+    /// (0 without crop).
+    pub fn crop_translocation_rate(&self) -> f64 {
+        match &self.crop {
+            None => 0.0,
+            Some(c) => {
+                let m = c.mats;
+                self.flux_over_lip(|mat| mat == m.tuber || mat == m.root || mat == m.stem)
+            }
+        }
+    }
 }
 
 /// Index (x fastest) of the x–z section cell holding (x, z), if inside the grid.
@@ -849,6 +1282,50 @@ fn section_cell(
     let (cx, cz) = (((x - x0) / cell).floor(), ((z - z0) / cell).floor());
     (cx >= 0.0 && cz >= 0.0 && (cx as usize) < nx && (cz as usize) < nz)
         .then(|| cz as usize * nx + cx as usize)
+}
+
+/// The time step that resolves a plant next to the smallest soil grain and the steel: the
+/// strip's rule (Rayleigh fraction, bonds, the law's own limits) applied to a plant alone.
+fn crop_time_step(
+    c: &CropState,
+    bond: ParallelBond,
+    table: &MaterialTable,
+    law: ContactLaw,
+    spec: &DiggingSpec,
+    steel: u16,
+    soil: u16,
+) -> Result<f64, DiggingError> {
+    let plant = c.spec.plant.build(Vec3::zeros(), 0.0, c.mats, 0);
+    let mut particles = plant.particles.clone();
+    let grain = spec.base_radius * spec.radius_scale[0];
+    particles.push(ParticleInit::at_rest(
+        particles.len() as u64,
+        Vec3::new(0.8, 0.8, 0.8),
+        grain,
+        soil,
+    ));
+    let ids = |(a, b): (usize, usize)| (plant.particles[a].id, plant.particles[b].id);
+    let sim = SimulationBuilder::new(
+        table.clone(),
+        law,
+        Domain {
+            lo: [-1.0; 3],
+            hi: [1.0; 3],
+            periodic: [false; 3],
+        },
+    )
+    .particles(particles)
+    .time_step(TimeStep::RayleighFraction(spec.rayleigh_fraction))
+    .impact_velocity(4.0)
+    .wall(Wall::plane(
+        "floor",
+        Vec3::new(0.0, 0.0, -0.9),
+        Vec3::z(),
+        steel,
+    ))
+    .bonds(bond, plant.bonds.iter().map(|&p| ids(p)))
+    .build()?;
+    Ok(sim.dt())
 }
 
 /// Placement of the front end wall at x.

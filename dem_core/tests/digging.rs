@@ -2,7 +2,7 @@
 //! exchanges keep the soil continuous, setpoints act through the drives, the PLC samples at
 //! its cycle, and the effects act where they belong.
 
-use dem_core::digging::{DiggingSpec, DiggingStrip, FreshSoil};
+use dem_core::digging::{DiggingSpec, DiggingStrip, FreshSoil, StripCrop};
 use dem_core::plant::effects::{Effects, MeasurementEffects, RollingResistance};
 use dem_core::plant::{Plant, PlantConfig, PlcConfig, Preset, Setpoint, Setpoints};
 use dem_core::shovel::ShovelSpec;
@@ -186,4 +186,188 @@ fn dimers_glue_touching_pairs_and_hold_through_the_window() {
     assert_eq!(broken, 0, "the glue never breaks");
     assert!(intact > 0, "window copies carry their dimers");
     assert!(dt0 > 1e-4, "the glue must not shorten the time step: {dt0}");
+}
+
+/// A sandy-loam strip with plants every 0.3 m (denser than the field, so a short run sees
+/// several), shallow so that it runs quickly.
+fn crop_spec() -> DiggingSpec {
+    let mut s = Preset::Twin.digging_spec("sandy-loam", ShovelSpec::fork());
+    s.shovel.depth = 0.12;
+    s.bed_depth = 0.2;
+    s.ahead = 0.15;
+    s.behind = 0.1;
+    s.crop = Some(StripCrop {
+        spacing: [0.3, 0.3],
+        tuber_depth: 0.1,
+        ..Preset::Twin.crop()
+    });
+    s
+}
+
+#[test]
+fn crop_plants_enter_bonded_at_their_density_clear_of_the_soil() {
+    let spec = crop_spec();
+    let crop = spec.crop.clone().unwrap();
+    let width = spec.strip_width();
+    // The default strip (0.2 m, two tine pitches) would hold a plant next to its own image.
+    assert!(width >= 2.0 * crop.reach() + 0.02, "{width}");
+    assert!(
+        (width / 0.1 - (width / 0.1).round()).abs() < 1e-9,
+        "whole tine pitches"
+    );
+    let mut narrow = spec.clone();
+    narrow.strip_width = Some(0.2);
+    let err = narrow.validate().unwrap_err().to_string();
+    assert!(
+        err.contains("periodic image") && err.contains("--strip-width"),
+        "{err}"
+    );
+    let mut clay = spec.clone();
+    clay.soil = "clay".into();
+    clay.crop = spec.crop.clone();
+    let clay_tile = FreshSoil::generate(&small_spec()).unwrap();
+    let motion = ShovelMotion::steady(spec.mechanism, 4.0 / 3.6, 10.0);
+    clay.strip_width = Some(clay_tile.width);
+    clay.crop.as_mut().unwrap().plant.root_length = 0.02;
+    let err = DiggingStrip::new(&clay, clay_tile, motion)
+        .expect_err("clay has no crop materials")
+        .to_string();
+    assert!(err.contains("tuber") && err.contains("sandy loam"), "{err}");
+
+    let tile = FreshSoil::generate(&spec).unwrap();
+    let mut plain = spec.clone();
+    plain.crop = None;
+    plain.strip_width = Some(width);
+    let dt_plain = DiggingStrip::new(&plain, tile.clone(), motion)
+        .unwrap()
+        .simulation()
+        .dt();
+    let mut strip = DiggingStrip::new(&spec, tile, motion).unwrap();
+    // The plants set the step, even before one is in the window; the twin's coarse plant
+    // costs at most 4x (the field's plant: 23x, its stem's Rayleigh time).
+    assert!(
+        strip.dt() < 0.9 * dt_plain && strip.dt() > dt_plain / 4.0,
+        "{} vs {dt_plain}",
+        strip.dt()
+    );
+    let plant = |mats| crop.plant.build(Default::default(), 0.0, mats, 0);
+    let m0 = dem_core::crop::CropMaterials {
+        tuber: 0,
+        root: 0,
+        stem: 0,
+    };
+    let (per_plant, bonds_per_plant) = (plant(m0).particles.len(), plant(m0).bonds.len());
+    let placed0 = strip.plants_placed();
+    let mut checked = 0;
+    while checked < 2 && strip.time() < 0.6 {
+        let before = strip.plants_placed();
+        strip.step().unwrap();
+        if strip.plants_placed() == before {
+            continue;
+        }
+        assert_eq!(strip.plants_placed(), before + 1, "one plant per 0.3 m");
+        checked += 1;
+        // The newest ids are the plant's: all of its members, and nothing else new after them.
+        let sim = strip.simulation();
+        let p = &sim.particles;
+        let mut by_id: Vec<usize> = (0..p.len()).collect();
+        by_id.sort_by_key(|&i| std::cmp::Reverse(p.id[i]));
+        let soil = p.material[by_id[per_plant]];
+        let members = &by_id[..per_plant];
+        assert!(
+            members.iter().all(|&m| p.material[m] != soil),
+            "the newest particles are the plant's"
+        );
+        let (intact, _) = sim.bond_counts();
+        assert!(intact >= bonds_per_plant, "{intact} bonds");
+        // The soil in its way was taken out.
+        for &m in members {
+            for i in 0..p.len() {
+                if p.material[i] != soil {
+                    continue;
+                }
+                let mut d = p.pos[i] - p.pos[m];
+                d.y -= width * (d.y / width).round();
+                assert!(
+                    d.norm() > 0.95 * (p.radius[i] + p.radius[m]),
+                    "grain {i} inside the new plant's member {m}"
+                );
+            }
+        }
+        // At its row's x, wholly ahead of the tool.
+        let xs: Vec<f64> = members.iter().map(|&m| p.pos[m].x).collect();
+        let (x_lo, x_hi) = xs
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        let row = crop.row_spacing(width);
+        let x_mid = 0.5 * (x_lo + x_hi);
+        let k = (x_mid / row - 0.5).round();
+        assert!(
+            (x_mid - (k + 0.5) * row).abs() < 0.05,
+            "plant at x {x_mid}, rows every {row}"
+        );
+        assert!(x_lo > strip.edge_x() + 0.02, "plant under the tool");
+        // It stays in place until the tool comes: placement injected no energy. (It drops into
+        // the cavity of the grains taken out, a few mm, and its light roots rattle there at
+        // under 1 m/s; a placement that overlapped the soil or the tool threw members at
+        // 3–360 m/s.)
+        let ids: Vec<u64> = members.iter().map(|&m| p.id[m]).collect();
+        let start: Vec<_> = members.iter().map(|&m| p.pos[m]).collect();
+        for _ in 0..300 {
+            if strip.edge_x() > x_lo - 0.15 || strip.plants_placed() > before + 1 {
+                break;
+            }
+            strip.step().unwrap();
+        }
+        let p = &strip.simulation().particles;
+        for (id, x0) in ids.iter().zip(&start) {
+            let i = p.id.iter().position(|q| q == id).expect("member kept");
+            let mut d = p.pos[i] - x0;
+            d.y -= width * (d.y / width).round();
+            assert!(
+                d.norm() < 0.02 && p.vel[i].norm() < 1.5,
+                "member {id} moved {:.4} m, at {:.3} m/s",
+                d.norm(),
+                p.vel[i].norm()
+            );
+        }
+    }
+    assert_eq!(
+        checked,
+        2,
+        "plants placed {placed0} -> {}",
+        strip.plants_placed()
+    );
+}
+
+#[test]
+fn exchanges_lay_fresh_soil_without_flinging_grains() {
+    // The sandy loam's stiff, cohesionless contacts made every seam clash visible: grains of
+    // a new tile copy overlapping the relaxed soil face (or pushed by the end wall) shot out
+    // at 8–16 m/s, 0.2 m ahead of the tool. The tool moves at 1.1 m/s and vibrates at 0.4 m/s.
+    let mut spec = Preset::Twin.digging_spec("sandy-loam", ShovelSpec::fork());
+    spec.shovel.depth = 0.12;
+    spec.bed_depth = 0.2;
+    spec.behind = 0.1;
+    let tile = FreshSoil::generate(&spec).unwrap();
+    let motion = ShovelMotion::steady(spec.mechanism, 4.0 / 3.6, 10.0);
+    let mut strip = DiggingStrip::new(&spec, tile, motion).unwrap();
+    // Away from the tool, where only the exchanges act (at the tines' tips a squeezed grain
+    // can briefly reach a few m/s).
+    let mut fastest: f64 = 0.0;
+    while strip.time() < 0.8 {
+        strip.step().unwrap();
+        let edge = strip.edge_x();
+        let p = &strip.simulation().particles;
+        for (x, v) in p.pos.iter().zip(&p.vel) {
+            if x.x > edge + 0.1 {
+                fastest = fastest.max(v.norm());
+            }
+        }
+    }
+    assert!(strip.exchanges().0 >= 3, "{:?}", strip.exchanges());
+    assert!(
+        fastest < 4.0,
+        "a grain ahead of the tool reached {fastest:.1} m/s"
+    );
 }

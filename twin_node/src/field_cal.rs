@@ -175,6 +175,7 @@ fn plant(preset: &str, shape: Shape, a: f64, s: f64) -> PlantArgs {
                 .tile_length
                 .unwrap_or(dem_core::digging::DiggingSpec::default().tile_length),
         ),
+        crop: false,
         effects: None,
     }
 }

@@ -51,6 +51,12 @@ pub struct PlantArgs {
     /// 0.2); a longer tile repeats its packing less often along the travel.
     #[arg(long)]
     pub tile_length: Option<f64>,
+    /// Plant the field's Jerusalem artichoke in the soil, at the field's 0.829 × 0.425 m
+    /// grid (sandy loam, the soil with crop materials). Without `--strip-width` the strip
+    /// widens to hold a plant (0.3 m for the fork), and the plants shorten the time step (the
+    /// twin's coarse plant 3×, the reference preset's field plant more).
+    #[arg(long)]
+    pub crop: bool,
     /// TOML file with unmodelled effects to switch on (`[friction_reduction]`, ...).
     #[arg(long)]
     pub effects: Option<PathBuf>,
@@ -103,6 +109,9 @@ impl PlantArgs {
                 anyhow::bail!("--dimers {f} is out of range: a fraction of the grains, 0 to 1");
             }
             digging.dimer_fraction = (f > 0.0).then_some(f);
+        }
+        if self.crop {
+            digging.crop = Some(preset.crop());
         }
         if let Some(l) = self.tile_length {
             digging.tile_length = l;

@@ -72,6 +72,8 @@ pub struct Prediction {
     pub drawbar_kw: Spread,
     /// Soil translocation to the rear, kg/s.
     pub translocation_kg_s: Spread,
+    /// The crop's part of it, kg/s (0 without `--crop`).
+    pub crop_translocation_kg_s: Spread,
     /// Bulk density behind the tool, kg/m³.
     pub bulk_density_behind: Spread,
     /// Per-seed results.
@@ -126,6 +128,7 @@ pub fn predict(
         vertical_n: pick(|r| r.vertical_n),
         drawbar_kw: pick(|r| r.drawbar_kw),
         translocation_kg_s: pick(|r| r.translocation_kg_s),
+        crop_translocation_kg_s: pick(|r| r.crop_translocation_kg_s),
         bulk_density_behind: pick(|r| r.bulk_density_behind),
         wall_s: t0.elapsed().as_secs_f64(),
         runs,
@@ -153,6 +156,14 @@ pub fn run(a: PredictArgs) -> Result<()> {
             println!("  vertical force  {} N", pm(p.vertical_n, 0));
             println!("  drawbar power   {} kW", pm(p.drawbar_kw, 2));
             println!("  translocation   {} kg/s", pm(p.translocation_kg_s, 1));
+            if a.plant.crop {
+                let plants: u64 = p.runs.iter().map(|r| r.plants).sum();
+                println!(
+                    "  of it crop      {} kg/s ({plants} plants in {} run(s))",
+                    pm(p.crop_translocation_kg_s, 2),
+                    p.runs.len()
+                );
+            }
             println!("  density behind  {} kg/m³", pm(p.bulk_density_behind, 0));
             println!("  ({:.0} s wall)", p.wall_s);
         }

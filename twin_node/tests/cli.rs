@@ -319,3 +319,28 @@ fn bin_compacts_the_sandy_loam_to_its_target_and_leaves_the_clay_as_settled() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn predict_with_crop_refuses_a_soil_without_plants_and_a_strip_too_narrow() {
+    let fails = |args: &[&str]| {
+        let out = twin()
+            .args(["predict", "--frequency", "12", "--speed", "2", "--crop"])
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(!err.contains("panicked"), "{err}");
+        err
+    };
+    let err = fails(&["--soil", "clay"]);
+    assert!(
+        err.contains("tuber") && err.contains("--soil sandy-loam"),
+        "{err}"
+    );
+    let err = fails(&["--soil", "sandy-loam", "--strip-width", "0.2"]);
+    assert!(
+        err.contains("periodic image") && err.contains("--strip-width"),
+        "{err}"
+    );
+}

@@ -27,7 +27,8 @@ pub use effects::Effects;
 pub use plc::{PlcConfig, PlcMeasurement, PlcSample, VibrationState};
 pub use setpoints::{Setpoint, SetpointError, Setpoints};
 
-use crate::digging::{DiggingError, DiggingSpec, DiggingStrip, FreshSoil, ToolLoad};
+use crate::crop::PlantSpec;
+use crate::digging::{DiggingError, DiggingSpec, DiggingStrip, FreshSoil, StripCrop, ToolLoad};
 use crate::shovel::ShovelSpec;
 use crate::vibration::ShovelMotion;
 use serde::{Deserialize, Serialize};
@@ -79,6 +80,30 @@ impl Preset {
             _ => Err(PlantError::Config(format!(
                 "unknown preset '{s}': use 'twin' or 'reference'"
             ))),
+        }
+    }
+
+    /// The crop of this preset (for [`DiggingSpec::crop`]): the field's plant for
+    /// `reference`; for `twin` the plant coarse-grained 2× like its soil: roots of twice the
+    /// field's 5.5 mm diameter, a stem of twice its 9 mm radius, bonds by the coarse-graining
+    /// rule, and the plant tissue's stiffness for the stem (see
+    /// [`StripCrop::max_shear_modulus`]). That keeps the twin's step 3× shorter than its
+    /// soil's alone (sandy loam, 6.9e-5 against 2.0e-4 s) instead of 35× (the field plant's
+    /// stem: light, stiff, 9 mm). Plants are about 0.1 kg in some 270 kg/s of soil at
+    /// 2 km/h: their draught share is small, their translocation is the measure.
+    pub fn crop(&self) -> StripCrop {
+        match self {
+            Preset::Twin => StripCrop {
+                plant: PlantSpec {
+                    root_diameter: 0.011,
+                    stem_radius: 0.018,
+                    ..PlantSpec::default()
+                },
+                max_shear_modulus: Some(5e6),
+                bond_coarse_graining: 2.0,
+                ..StripCrop::default()
+            },
+            Preset::Reference => StripCrop::default(),
         }
     }
 

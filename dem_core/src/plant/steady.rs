@@ -74,6 +74,12 @@ pub struct SteadyResult {
     pub drawbar_kw: f64,
     /// Soil moved to the rear of the shovel, kg/s (full width).
     pub translocation_kg_s: f64,
+    /// The crop's share of the translocation, kg/s (0 without crop).
+    #[serde(default)]
+    pub crop_translocation_kg_s: f64,
+    /// Plants placed in the soil by the end of the run (0 without crop).
+    #[serde(default)]
+    pub plants: u64,
     /// Bulk density behind the tool over the dug layer, kg/m³.
     pub bulk_density_behind: f64,
     /// Bulk density of the undisturbed soil, kg/m³.
@@ -101,7 +107,7 @@ pub fn run_steady(
     let mut blocks = vec![(0.0, 0usize); nb];
     let (mut d, mut h, mut vz, mut vy, mut tq, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
     let (mut plc, mut nplc) = (0.0, 0usize);
-    let (mut tr, mut rho, mut np, mut nsnap) = (0.0, 0.0, 0.0, 0usize);
+    let (mut tr, mut tr_crop, mut rho, mut np, mut nsnap) = (0.0, 0.0, 0.0, 0.0, 0usize);
     let t0 = plant.time();
     let end = t0 + window;
     let snap_every = 0.05;
@@ -124,6 +130,7 @@ pub fn run_steady(
         if plant.time() >= next_snap {
             let st = plant.strip();
             tr += st.translocation_rate();
+            tr_crop += st.crop_translocation_rate();
             rho += st.mean_bulk_density_behind(options.density_zone[0], options.density_zone[1]);
             np += st.simulation().particles.len() as f64;
             nsnap += 1;
@@ -161,6 +168,8 @@ pub fn run_steady(
         torque_nm: tq / nf,
         drawbar_kw: hitch * sp.speed_kmh / 3.6 / 1000.0,
         translocation_kg_s: tr / ns,
+        crop_translocation_kg_s: tr_crop / ns,
+        plants: plant.strip().plants_placed(),
         bulk_density_behind: rho / ns,
         bulk_density_fresh: plant.strip().fresh_bulk_density(),
         particles: np / ns,

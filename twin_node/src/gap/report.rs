@@ -137,6 +137,7 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
         dimers: None,
         tile_length: None,
         strip_width: None,
+        crop: false,
         effects: None,
     };
     let current_shape = super::cache::soil_shape(
