@@ -141,8 +141,8 @@ pub struct StripCrop {
     pub tuber_depth: f64,
     /// Cap on the plant materials' shear modulus, Pa (`None`: the study's). The stem's
     /// 2.72e8 Pa on a light 250 kg/m³ stem gives the shortest Rayleigh time of the model,
-    /// 23× shorter than the twin's sandy-loam grains'; the twin caps it at the plant tissue's measured
-    /// stiffness (tuber 4.23e6, root 4.78e6 Pa).
+    /// 23× shorter than the twin's sandy-loam grains'; the twin caps it at the plant
+    /// tissue's measured stiffness (tuber 4.23e6, root 4.78e6 Pa).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_shear_modulus: Option<f64>,
     /// Factor k of the bonds' coarse-graining rule ([`ParallelBond::coarse_grained`]: the

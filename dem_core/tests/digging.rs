@@ -8,13 +8,19 @@ use dem_core::plant::{Plant, PlantConfig, PlcConfig, Preset, Setpoint, Setpoints
 use dem_core::shovel::ShovelSpec;
 use dem_core::vibration::ShovelMotion;
 
-/// A small, fast strip: coarse grains, short window, shallow bed.
-fn small_spec() -> DiggingSpec {
-    let mut s = Preset::Twin.digging_spec("clay", ShovelSpec::fork());
+/// The twin preset's strip in `soil`, dug shallow in a shallow bed so that it runs quickly.
+fn shallow(soil: &str) -> DiggingSpec {
+    let mut s = Preset::Twin.digging_spec(soil, ShovelSpec::fork());
     s.shovel.depth = 0.12;
     s.bed_depth = 0.2;
-    s.ahead = 0.15;
     s.behind = 0.1;
+    s
+}
+
+/// A small, fast strip: coarse grains, short window, shallow bed.
+fn small_spec() -> DiggingSpec {
+    let mut s = shallow("clay");
+    s.ahead = 0.15;
     // Single spheres on a short tile: many exchanges in a short travel (dimers: own test).
     s.tile_length = 0.2;
     s.dimer_fraction = None;
@@ -191,11 +197,8 @@ fn dimers_glue_touching_pairs_and_hold_through_the_window() {
 /// A sandy-loam strip with plants every 0.3 m (denser than the field, so a short run sees
 /// several), shallow so that it runs quickly.
 fn crop_spec() -> DiggingSpec {
-    let mut s = Preset::Twin.digging_spec("sandy-loam", ShovelSpec::fork());
-    s.shovel.depth = 0.12;
-    s.bed_depth = 0.2;
+    let mut s = shallow("sandy-loam");
     s.ahead = 0.15;
-    s.behind = 0.1;
     s.crop = Some(StripCrop {
         spacing: [0.3, 0.3],
         tuber_depth: 0.1,
@@ -345,10 +348,7 @@ fn exchanges_lay_fresh_soil_without_flinging_grains() {
     // The sandy loam's stiff, cohesionless contacts made every seam clash visible: grains of
     // a new tile copy overlapping the relaxed soil face (or pushed by the end wall) shot out
     // at 8–16 m/s, 0.2 m ahead of the tool. The tool moves at 1.1 m/s and vibrates at 0.4 m/s.
-    let mut spec = Preset::Twin.digging_spec("sandy-loam", ShovelSpec::fork());
-    spec.shovel.depth = 0.12;
-    spec.bed_depth = 0.2;
-    spec.behind = 0.1;
+    let spec = shallow("sandy-loam");
     let tile = FreshSoil::generate(&spec).unwrap();
     let motion = ShovelMotion::steady(spec.mechanism, 4.0 / 3.6, 10.0);
     let mut strip = DiggingStrip::new(&spec, tile, motion).unwrap();

@@ -88,9 +88,10 @@ impl Preset {
     /// field's 5.5 mm diameter, a stem of twice its 9 mm radius, bonds by the coarse-graining
     /// rule, and the plant tissue's stiffness for the stem (see
     /// [`StripCrop::max_shear_modulus`]). That keeps the twin's step 3× shorter than its
-    /// soil's alone (sandy loam, 6.9e-5 against 2.0e-4 s) instead of 35× (the field plant's
+    /// soil's alone (sandy loam, 6.9e-5 against 2.0e-4 s) instead of 23× (the field plant's
     /// stem: light, stiff, 9 mm). Plants are about 0.1 kg in some 270 kg/s of soil at
-    /// 2 km/h: their draught share is small, their translocation is the measure.
+    /// 2 km/h; the fork drew 9.5 % less with them (2 seeds), likely from the grains removed
+    /// to make room for each plant, not from the plants.
     pub fn crop(&self) -> StripCrop {
         match self {
             Preset::Twin => StripCrop {
