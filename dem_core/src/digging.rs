@@ -715,10 +715,8 @@ fn seam_clashes(p: &Particles, add: &[ParticleInit], width: f64) -> std::collect
         .filter(|q| q.pos.x - q.radius < lo + 2.0 * r_max)
         .filter(|q| {
             old.iter().any(|&i| {
-                let d = p.pos[i] - q.pos;
-                let dy = d.y - width * (d.y / width).round();
                 let reach = 0.995 * (p.radius[i] + q.radius);
-                d.x * d.x + dy * dy + d.z * d.z < reach * reach
+                dist2_periodic_y(p.pos[i] - q.pos, width) < reach * reach
             })
         })
         .map(|q| q.id)
@@ -727,11 +725,15 @@ fn seam_clashes(p: &Particles, add: &[ParticleInit], width: f64) -> std::collect
 
 /// Whether a sphere (c, r) overlaps a plant member, y periodic with `width`.
 fn overlaps_members(members: &[ParticleInit], c: &Vec3, r: f64, width: f64) -> bool {
-    members.iter().any(|m| {
-        let d = m.pos - c;
-        let dy = d.y - width * (d.y / width).round();
-        d.x * d.x + dy * dy + d.z * d.z < (m.radius + r) * (m.radius + r)
-    })
+    members
+        .iter()
+        .any(|m| dist2_periodic_y(m.pos - c, width) < (m.radius + r) * (m.radius + r))
+}
+
+/// Squared length of `d` with its y taken to the nearest periodic image (period `width`).
+fn dist2_periodic_y(d: Vec3, width: f64) -> f64 {
+    let dy = d.y - width * (d.y / width).round();
+    d.x * d.x + dy * dy + d.z * d.z
 }
 
 /// The members and bonds (ids, bond set `set`) of plants.
@@ -816,8 +818,6 @@ impl DiggingStrip {
         particles.retain(|p: &ParticleInit| {
             p.pos.x >= x_back && !touches_mesh(tool_mesh, &p.pos, p.radius * 1.05)
         });
-        let kept: std::collections::HashSet<u64> = particles.iter().map(|p| p.id).collect();
-        bonds.retain(|(a, b)| kept.contains(a) && kept.contains(b));
         let mut crop = match &spec.crop {
             None => None,
             Some(c) => {
@@ -865,6 +865,9 @@ impl DiggingStrip {
             particles.extend(members);
             plant_bonds = b.into_iter().map(|(a, b, _)| (a, b)).collect();
         }
+        // Glue of the grains carved out (tool, plants) goes with them.
+        let kept: std::collections::HashSet<u64> = particles.iter().map(|p| p.id).collect();
+        bonds.retain(|(a, b)| kept.contains(a) && kept.contains(b));
         let domain = Domain {
             lo: [x_back - 0.5, -0.5 * width, tile.floor_z - 0.1],
             hi: [front_target + tile.length + 0.5, 0.5 * width, 1.0],
@@ -1085,10 +1088,7 @@ impl DiggingStrip {
         // is left out, or the pair would fly apart (it did: grains at the seam shot back at
         // 8–16 m/s; 2 % still let one go at 5 m/s).
         let seam = seam_clashes(&self.sim.particles, &add, width);
-        if !seam.is_empty() {
-            add.retain(|q| !seam.contains(&q.id));
-            bonds.retain(|(a, b, _)| !seam.contains(a) && !seam.contains(b));
-        }
+        add.retain(|q| !seam.contains(&q.id));
         let x_back = edge + self.shovel.rear_x - self.spec.behind;
         let floor = self.tile.floor_z - 0.05;
         let x_far = self.front_x + 0.5;
@@ -1114,6 +1114,9 @@ impl DiggingStrip {
                     && overlaps_members(&members, &x, p.radius[i], width))
         };
         add.extend_from_slice(&members);
+        // Glue of the grains left out (seam, plants) goes with them.
+        let kept: std::collections::HashSet<u64> = add.iter().map(|q| q.id).collect();
+        bonds.retain(|(a, b, _)| kept.contains(a) && kept.contains(b));
         let (r, _) = self.sim.exchange_particles(remove, &add, &bonds)?;
         self.exchanges += 1;
         self.removed += r as u64;

@@ -371,3 +371,21 @@ fn exchanges_lay_fresh_soil_without_flinging_grains() {
         "a grain ahead of the tool reached {fastest:.1} m/s"
     );
 }
+
+#[test]
+fn plants_in_a_soil_of_dimers_take_out_whole_dimers() {
+    // A plant removes the grains in its way; a removed grain's dimer glue must go with it
+    // (a bond to a missing grain is an error at build and at exchange).
+    let mut spec = crop_spec();
+    spec.dimer_fraction = Some(0.8);
+    let tile = FreshSoil::generate(&spec).unwrap();
+    assert!(!tile.bonds.is_empty());
+    let motion = ShovelMotion::steady(spec.mechanism, 4.0 / 3.6, 10.0);
+    let mut strip = DiggingStrip::new(&spec, tile, motion).unwrap();
+    let placed = strip.plants_placed();
+    while strip.plants_placed() < placed + 1 && strip.time() < 0.4 {
+        strip.step().unwrap();
+    }
+    assert!(strip.plants_placed() > placed, "no plant placed in 0.4 s");
+    assert!(strip.simulation().bond_counts().0 > 0);
+}
