@@ -678,9 +678,23 @@ struct CropState {
     width: f64,
     seed: u64,
     placed: u64,
+    /// Solid mass of the soil grains taken out to make room for the plants placed, kg.
+    soil_taken_kg: f64,
+    /// Bulk soil mass the placed plants' own volume displaces, kg (members summed as
+    /// spheres, so bonded overlaps count twice: an upper bound).
+    soil_displaced_kg: f64,
 }
 
 impl CropState {
+    /// Books the soil taken out for `members` (kg) and the bulk soil their volume displaces.
+    fn record_placement(&mut self, members: &[ParticleInit], taken_kg: f64, bulk_density: f64) {
+        self.soil_taken_kg += taken_kg;
+        self.soil_displaced_kg += members
+            .iter()
+            .map(|m| bulk_density * sphere_volume(m.radius))
+            .sum::<f64>();
+    }
+
     fn x_of(&self, k: i64) -> f64 {
         (k as f64 + 0.5) * self.spec.row_spacing(self.width)
     }
@@ -721,6 +735,15 @@ fn seam_clashes(p: &Particles, add: &[ParticleInit], width: f64) -> std::collect
         })
         .map(|q| q.id)
         .collect()
+}
+
+fn sphere_volume(r: f64) -> f64 {
+    4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
+}
+
+/// Solid mass of a grain to be inserted, kg.
+fn solid_mass(table: &MaterialTable, q: &ParticleInit) -> f64 {
+    table.materials()[q.material as usize].density * sphere_volume(q.radius)
 }
 
 /// Whether a sphere (c, r) overlaps a plant member, y periodic with `width`.
@@ -843,6 +866,8 @@ impl DiggingStrip {
                     width,
                     seed: spec.seed,
                     placed: 0,
+                    soil_taken_kg: 0.0,
+                    soil_displaced_kg: 0.0,
                 };
                 st.next = ((x_back + st.reach) / c.row_spacing(width) - 0.5).ceil() as i64;
                 Some(st)
@@ -861,7 +886,15 @@ impl DiggingStrip {
                 })
                 .collect();
             let (members, b) = plant_parts(&plants, 0);
-            particles.retain(|q| !overlaps_members(&members, &q.pos, q.radius, width));
+            let mut taken_kg = 0.0;
+            particles.retain(|q| {
+                let clash = overlaps_members(&members, &q.pos, q.radius, width);
+                if clash {
+                    taken_kg += solid_mass(&table, q);
+                }
+                !clash
+            });
+            c.record_placement(&members, taken_kg, tile.bulk_density);
             particles.extend(members);
             plant_bonds = b.into_iter().map(|(a, b, _)| (a, b)).collect();
         }
@@ -1093,16 +1126,38 @@ impl DiggingStrip {
         let floor = self.tile.floor_z - 0.05;
         let x_far = self.front_x + 0.5;
         let mut members = Vec::new();
+        let mut taken_kg = 0.0;
         if let Some(c) = self.crop.as_mut() {
             let plants = c.due(self.front_x, &mut self.next_id);
             let (m, b) = plant_parts(&plants, c.bond_set);
-            add.retain(|q| !overlaps_members(&m, &q.pos, q.radius, width));
+            let table = self.sim.materials();
+            add.retain(|q| {
+                let clash = overlaps_members(&m, &q.pos, q.radius, width);
+                if clash {
+                    taken_kg += solid_mass(table, q);
+                }
+                !clash
+            });
             bonds.extend(b);
             members = m;
         }
         let (lo, hi) = members.iter().fold((f64::MAX, f64::MIN), |(lo, hi), m| {
             (lo.min(m.pos.x - m.radius), hi.max(m.pos.x + m.radius))
         });
+        if !members.is_empty() {
+            let p = &self.sim.particles;
+            taken_kg += (0..p.len())
+                .filter(|&i| {
+                    p.pos[i].x + p.radius[i] > lo
+                        && p.pos[i].x - p.radius[i] < hi
+                        && overlaps_members(&members, &p.pos[i], p.radius[i], width)
+                })
+                .map(|i| p.mass[i])
+                .sum::<f64>();
+        }
+        if let Some(c) = self.crop.as_mut() {
+            c.record_placement(&members, taken_kg, self.tile.bulk_density);
+        }
         let remove = |p: &Particles, i: usize| {
             let x = p.pos[i];
             x.x < x_back
@@ -1257,6 +1312,16 @@ impl DiggingStrip {
     /// Plants placed in the soil so far (0 without crop).
     pub fn plants_placed(&self) -> u64 {
         self.crop.as_ref().map_or(0, |c| c.placed)
+    }
+
+    /// Soil taken out to place the plants so far against the soil their volume displaces,
+    /// both kg over the strip's width: `(taken, displaced)`. Every grain that touches a member
+    /// goes, so with grains much larger than the roots `taken` far exceeds `displaced`: the
+    /// plant then sits in a looser cavity than in the field. (0, 0) without crop.
+    pub fn crop_cavity_kg(&self) -> (f64, f64) {
+        self.crop
+            .as_ref()
+            .map_or((0.0, 0.0), |c| (c.soil_taken_kg, c.soil_displaced_kg))
     }
 
     /// The crop's share of [`DiggingStrip::translocation_rate`], kg/s over the working width

@@ -262,14 +262,35 @@ fn crop_plants_enter_bonded_at_their_density_clear_of_the_soil() {
     let (per_plant, bonds_per_plant) = (plant(m0).particles.len(), plant(m0).bonds.len());
     let placed0 = strip.plants_placed();
     let mut checked = 0;
+    let plant_volume: f64 = plant(m0)
+        .particles
+        .iter()
+        .map(|m| 4.0 / 3.0 * std::f64::consts::PI * m.radius.powi(3))
+        .sum();
     while checked < 2 && strip.time() < 0.6 {
         let before = strip.plants_placed();
+        let (taken0, displaced0) = strip.crop_cavity_kg();
         strip.step().unwrap();
         if strip.plants_placed() == before {
             continue;
         }
         assert_eq!(strip.plants_placed(), before + 1, "one plant per 0.3 m");
         checked += 1;
+        // The cavity books: the soil the plant's volume displaces, and the (larger) soil taken.
+        let (taken, displaced) = strip.crop_cavity_kg();
+        let expect = plant_volume * strip.fresh_bulk_density();
+        assert!(
+            ((displaced - displaced0) - expect).abs() < 1e-9 * expect,
+            "{} vs {expect}",
+            displaced - displaced0
+        );
+        assert!(taken - taken0 > 0.5 * expect, "{} kg taken", taken - taken0);
+        eprintln!(
+            "plant {}: {:.3} kg of soil taken for {:.3} kg displaced",
+            strip.plants_placed(),
+            taken - taken0,
+            displaced - displaced0
+        );
         // The newest ids are the plant's: all of its members, and nothing else new after them.
         let sim = strip.simulation();
         let p = &sim.particles;

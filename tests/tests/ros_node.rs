@@ -81,8 +81,9 @@ fn run_scenario() -> Run {
                 "--speed",
                 "1",
             ])
-            // RustDDS logs every discovery step at info.
-            .args(["--quiet", "--log", "info,rustdds=warn,ros2_client=warn"])
+            // The default log filter, so the test sees what a user sees.
+            .arg("--quiet")
+            .env_remove("TWIN_LOG")
             .env("ROS_DOMAIN_ID", "0")
             .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
             .stdout(Stdio::null())
@@ -329,4 +330,21 @@ fn sigterm_stops_the_node_cleanly() {
     assert_eq!(run.twin_exit, Some(0), "twin log:\n{}", run.twin_log);
     assert!(run.sigterm_to_exit_s < 10.0, "{} s", run.sigterm_to_exit_s);
     assert!(run.twin_log.contains("ROS 2 node /harvester/twin stopped"));
+}
+
+#[test]
+fn a_run_with_a_peer_logs_no_error_from_start_to_shutdown() {
+    // Before the teardown order and the log filter were fixed, every run logged three
+    // (RustDDS endpoint removal, ros2-client's spinner signal, and its /clock reader's type).
+    let run = scenario();
+    let errors: Vec<&str> = run
+        .twin_log
+        .lines()
+        .filter(|l| l.contains(" ERROR "))
+        .collect();
+    assert!(
+        errors.is_empty(),
+        "error lines in the twin's log:\n{}",
+        errors.join("\n")
+    );
 }

@@ -11,6 +11,7 @@ mod can;
 mod field_cal;
 mod gap;
 mod gap_cmd;
+mod logging;
 mod plant_setup;
 mod predict;
 mod record;
@@ -29,7 +30,7 @@ struct Cli {
     #[arg(
         long,
         global = true,
-        default_value = "info,rustdds=warn,ros2_client=warn",
+        default_value = logging::DEFAULT_FILTER,
         env = "TWIN_LOG"
     )]
     log: String,
@@ -75,12 +76,7 @@ enum Command {
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_new(&cli.log)?)
-        .with_writer(std::io::stderr)
-        // Colour codes only on a terminal: logs redirected to a file stay plain text.
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
+    logging::init(&cli.log)?;
     match cli.command {
         Command::Run(a) => run_cmd::run(a),
         Command::Predict(a) => predict::run(a),

@@ -163,6 +163,17 @@ pub fn run(a: PredictArgs) -> Result<()> {
                     pm(p.crop_translocation_kg_s, 2),
                     p.runs.len()
                 );
+                let taken: f64 = p.runs.iter().map(|r| r.crop_soil_taken_kg).sum();
+                let displaced: f64 = p.runs.iter().map(|r| r.crop_soil_displaced_kg).sum();
+                if plants > 0 {
+                    // Coarse grains around thin roots: far more soil goes than the plant
+                    // displaces, which loosens the soil around it.
+                    println!(
+                        "  soil taken out  {:.2} kg per plant for the {:.2} kg its volume displaces",
+                        taken / plants as f64,
+                        displaced / plants as f64
+                    );
+                }
             }
             println!("  density behind  {} kg/m³", pm(p.bulk_density_behind, 0));
             println!("  ({:.0} s wall)", p.wall_s);

@@ -80,6 +80,13 @@ pub struct SteadyResult {
     /// Plants placed in the soil by the end of the run (0 without crop).
     #[serde(default)]
     pub plants: u64,
+    /// Soil taken out to make room for the plants, kg over the strip (see
+    /// [`crate::digging::DiggingStrip::crop_cavity_kg`]; 0 without crop).
+    #[serde(default)]
+    pub crop_soil_taken_kg: f64,
+    /// Soil the plants' own volume displaces, kg over the strip (0 without crop).
+    #[serde(default)]
+    pub crop_soil_displaced_kg: f64,
     /// Bulk density behind the tool over the dug layer, kg/m³.
     pub bulk_density_behind: f64,
     /// Bulk density of the undisturbed soil, kg/m³.
@@ -170,6 +177,8 @@ pub fn run_steady(
         translocation_kg_s: tr / ns,
         crop_translocation_kg_s: tr_crop / ns,
         plants: plant.strip().plants_placed(),
+        crop_soil_taken_kg: plant.strip().crop_cavity_kg().0,
+        crop_soil_displaced_kg: plant.strip().crop_cavity_kg().1,
         bulk_density_behind: rho / ns,
         bulk_density_fresh: plant.strip().fresh_bulk_density(),
         particles: np / ns,

@@ -178,6 +178,8 @@ fn subscription<M: RosMessage + 'static>(
 }
 
 struct NodeParts {
+    /// Held past the node's drop so the participant outlives every endpoint of the node.
+    context: Context,
     node: Node,
     out: Outputs,
     vibration: ros2_client::Subscription<VibrationCommand>,
@@ -211,6 +213,7 @@ fn build_node(
     let vibration = subscription(&mut node, topics::CMD_VIBRATION, &reliable)?;
     let speed = subscription(&mut node, topics::CMD_SPEED, &reliable)?;
     Ok(NodeParts {
+        context,
         node,
         out,
         vibration,
@@ -237,6 +240,7 @@ fn node_thread(
     ready: mpsc::SyncSender<Result<()>>,
 ) -> RosSummary {
     let NodeParts {
+        context,
         mut node,
         out,
         vibration,
@@ -372,15 +376,17 @@ fn node_thread(
     summary.malformed = diag.malformed_count();
     ev_rx.close();
     let _ = bridge.map(|b| b.join());
-    // Tear down inside out while the participant still runs: the spinner task (dropped with
-    // the executor), the endpoints, then the node holding the participant; otherwise RustDDS
-    // logs an error for every endpoint it can no longer remove.
-    node.stop_spinner();
-    drop(ex);
+    // Tear down inside out while the participant still runs, or RustDDS logs an error for
+    // every endpoint it can no longer remove: our endpoints, then the node (its drop signals
+    // the spinner, whose task must still exist to take the signal), then the spinner task,
+    // and last the context that holds the participant (the node drops its own context
+    // before its writers).
     drop(vibration);
     drop(speed);
     drop(out);
     drop(node);
+    drop(ex);
+    drop(context);
     tracing::info!(
         "ROS 2 node {fqn} stopped: {} PLC status messages, {} setpoints received, {} malformed, {} publish errors",
         summary.plc_status,
