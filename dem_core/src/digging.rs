@@ -683,6 +683,8 @@ struct CropState {
     /// Bulk soil mass the placed plants' own volume displaces, kg (members summed as
     /// spheres, so bonded overlaps count twice: an upper bound).
     soil_displaced_kg: f64,
+    /// Smallest radius a grain in a plant's way may be shrunk to, m (see [`fitted_grain`]).
+    shrink_floor: f64,
 }
 
 impl CropState {
@@ -744,6 +746,46 @@ fn sphere_volume(r: f64) -> f64 {
 /// Solid mass of a grain to be inserted, kg.
 fn solid_mass(table: &MaterialTable, q: &ParticleInit) -> f64 {
     table.materials()[q.material as usize].density * sphere_volume(q.radius)
+}
+
+/// Where and how large a grain (c, r) can stay beside plant `members`: shrunk towards its far
+/// side from each member it overlaps (the new sphere touches the old one there, a hair clear
+/// of the member), unchanged when it overlaps none, `None` when it would fall below `floor`.
+/// The new sphere lies inside the old one, so it cannot press into another grain: no energy
+/// goes in, where moving a whole grain would, and less soil goes than when shrinking in place.
+fn fitted_grain(
+    members: &[ParticleInit],
+    c: Vec3,
+    r: f64,
+    width: f64,
+    floor: f64,
+) -> Option<(Vec3, f64)> {
+    let (mut c, mut r) = (c, r);
+    for _ in 0..4 {
+        let mut clear = true;
+        for m in members {
+            let mut d = c - m.pos;
+            d.y -= width * (d.y / width).round();
+            let dist = d.norm();
+            if dist >= m.radius + r {
+                continue;
+            }
+            clear = false;
+            if dist < 1e-9 {
+                return None;
+            }
+            let shrunk = 0.999 * 0.5 * (dist + r - m.radius);
+            if shrunk < floor {
+                return None;
+            }
+            c += d * ((r - shrunk) / dist);
+            r = shrunk;
+        }
+        if clear {
+            return Some((c, r));
+        }
+    }
+    None
 }
 
 /// Whether a sphere (c, r) overlaps a plant member, y periodic with `width`.
@@ -868,6 +910,8 @@ impl DiggingStrip {
                     placed: 0,
                     soil_taken_kg: 0.0,
                     soil_displaced_kg: 0.0,
+                    // Set once the strip's step is known; the first plants only remove.
+                    shrink_floor: f64::INFINITY,
                 };
                 st.next = ((x_back + st.reach) / c.row_spacing(width) - 0.5).ceil() as i64;
                 Some(st)
@@ -982,12 +1026,20 @@ impl DiggingStrip {
             b
         };
         let mut sim = builder(TimeStep::RayleighFraction(spec.rayleigh_fraction)).build()?;
+        let soil_dt = sim.dt();
         if let (Some(c), Some(bp)) = (&crop, crop_bonds) {
             // Plants enter later: the step must resolve them from the start.
             let dt = crop_time_step(c, bp, &table, law, spec, steel, soil)?;
             if dt < sim.dt() {
                 sim = builder(TimeStep::Fixed(dt)).build()?;
             }
+        }
+        if let Some(c) = crop.as_mut() {
+            // A grain's critical step is proportional to its radius (Hertz and hysteretic
+            // alike), so the plants' shorter step resolves grains down to r_min · dt/dt_soil;
+            // 20 % margin, and never below half the smallest grain.
+            let r_min = spec.base_radius * spec.radius_scale[0];
+            c.shrink_floor = r_min * (1.2 * sim.dt() / soil_dt).clamp(0.5, 1.0);
         }
         let tool = sim.wall_index("shovel").expect("shovel wall");
         let front = sim.wall_index("front").expect("front wall");
@@ -1127,16 +1179,30 @@ impl DiggingStrip {
         let x_far = self.front_x + 0.5;
         let mut members = Vec::new();
         let mut taken_kg = 0.0;
+        let mut shrink_floor = f64::INFINITY;
         if let Some(c) = self.crop.as_mut() {
             let plants = c.due(self.front_x, &mut self.next_id);
             let (m, b) = plant_parts(&plants, c.bond_set);
             let table = self.sim.materials();
-            add.retain(|q| {
-                let clash = overlaps_members(&m, &q.pos, q.radius, width);
-                if clash {
-                    taken_kg += solid_mass(table, q);
+            shrink_floor = c.shrink_floor;
+            // A grain in a plant's way is shrunk to clear it, or left out when that would make
+            // it too small for the step: taking out every grain that touches a member took
+            // 7-10x the soil the plant displaces.
+            add.retain_mut(|q| {
+                let fit = fitted_grain(&m, q.pos, q.radius, width, shrink_floor);
+                let before = solid_mass(table, q);
+                match fit {
+                    Some((c, r)) => {
+                        q.pos = c;
+                        q.radius = r;
+                        taken_kg += before - solid_mass(table, q);
+                        true
+                    }
+                    None => {
+                        taken_kg += before;
+                        false
+                    }
                 }
-                !clash
             });
             bonds.extend(b);
             members = m;
@@ -1145,6 +1211,18 @@ impl DiggingStrip {
             (lo.min(m.pos.x - m.radius), hi.max(m.pos.x + m.radius))
         });
         if !members.is_empty() {
+            let p = &self.sim.particles;
+            let near = |i: usize| p.pos[i].x + p.radius[i] > lo && p.pos[i].x - p.radius[i] < hi;
+            let shrink: Vec<(usize, Vec3, f64)> = (0..p.len())
+                .filter(|&i| near(i))
+                .filter_map(|i| {
+                    fitted_grain(&members, p.pos[i], p.radius[i], width, shrink_floor)
+                        .filter(|&(_, r)| r < p.radius[i])
+                        .map(|(c, r)| (i, c, r))
+                })
+                .collect();
+            taken_kg += self.sim.shrink_particles(&shrink)?;
+            // What is still in the way goes (by the `remove` rule below).
             let p = &self.sim.particles;
             taken_kg += (0..p.len())
                 .filter(|&i| {

@@ -820,6 +820,49 @@ impl Simulation {
         Ok((removed, add.len()))
     }
 
+    /// Shrinks particles: `(index, new centre, new radius)`, each new sphere inside the old
+    /// one (|c' − c| + r' ≤ r). Mass and inertia follow at the particle's density; velocities,
+    /// contacts and bonds are kept. A sphere inside the old one cannot overlap anything the
+    /// old one did not, so, unlike an insertion, this puts no energy in. Returns the mass
+    /// taken out, kg.
+    pub fn shrink_particles(&mut self, to: &[(usize, Vec3, f64)]) -> Result<f64, SimError> {
+        let p = &mut self.particles;
+        let mut taken = 0.0;
+        for &(i, c, r) in to {
+            let id = *p.id.get(i).ok_or_else(|| {
+                SimError::Config(format!("shrink: no particle at index {i} of {}", p.len()))
+            })?;
+            let inside = (c - p.pos[i]).norm() + r <= p.radius[i] * (1.0 + 1e-12);
+            if !(r.is_finite() && r > 0.0 && c.iter().all(|x| x.is_finite()) && inside) {
+                return Err(SimError::BadParticle {
+                    id,
+                    why: format!(
+                        "the shrunk sphere (radius {r} m, moved {} m) must lie inside the \
+                         current one (radius {} m)",
+                        (c - p.pos[i]).norm(),
+                        p.radius[i]
+                    ),
+                });
+            }
+            let m = p.mass[i] * (r / p.radius[i]).powi(3);
+            taken += p.mass[i] - m;
+            // The next half-kick uses the stored force: keep the accelerations it gives.
+            let (fm, ft) = (
+                m / p.mass[i],
+                (m * r * r) / (p.mass[i] * p.radius[i] * p.radius[i]),
+            );
+            p.force[i] *= fm;
+            p.torque[i] *= ft;
+            p.pos[i] = c;
+            p.radius[i] = r;
+            p.mass[i] = m;
+            p.inv_mass[i] = 1.0 / m;
+            p.inv_inertia[i] = 1.0 / (0.4 * m * r * r);
+        }
+        self.rebuild()?;
+        Ok(taken)
+    }
+
     /// Load on wall `k` during the last step.
     pub fn wall_load(&self, k: usize) -> WallLoad {
         self.walls[k].load

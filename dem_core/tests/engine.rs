@@ -577,3 +577,83 @@ fn one_pass_runs_equal_single_steps_bit_for_bit() {
         );
     }
 }
+
+#[test]
+fn shrinking_grains_inside_their_old_spheres_puts_no_energy_in() {
+    // How the strip makes room for a plant: grains in its way shrink towards their far side.
+    let mut sim = bench_case::case_a(
+        bench_bed(),
+        bench_case::DOMAIN,
+        RollingModel::from_name("epsd2").unwrap(),
+    )
+    .unwrap();
+    sim.run(500).unwrap();
+    let p = &sim.particles;
+    let z_mid = 0.5 * (p.pos.iter().map(|x| x.z).fold(f64::MAX, f64::min) + p.max_radius());
+    let picked: Vec<usize> = (0..p.len())
+        .filter(|&i| (p.pos[i].z - z_mid).abs() < 0.01)
+        .take(60)
+        .collect();
+    assert!(picked.len() >= 30, "{} grains picked", picked.len());
+    let shrink: Vec<(usize, Vec3, f64)> = picked
+        .iter()
+        .map(|&i| {
+            let r = 0.6 * p.radius[i];
+            (i, p.pos[i] + Vec3::new(p.radius[i] - r, 0.0, 0.0), r)
+        })
+        .collect();
+    let expect: f64 = picked
+        .iter()
+        .map(|&i| p.mass[i] * (1.0 - 0.6f64.powi(3)))
+        .sum();
+    let ids: Vec<u64> = picked.iter().map(|&i| p.id[i]).collect();
+    let e0 = sim.energy();
+    let taken = sim.shrink_particles(&shrink).unwrap();
+    assert!(
+        (taken - expect).abs() < 1e-9 * expect,
+        "{taken} vs {expect} kg"
+    );
+    for id in &ids {
+        let k = sim.particles.index_of(*id).unwrap();
+        let r = sim.particles.radius[k];
+        let m = sim.particles.mass[k];
+        let rho = m / (4.0 / 3.0 * std::f64::consts::PI * r.powi(3));
+        assert!(
+            (rho - 2500.0).abs() < 500.0,
+            "density {rho} after shrinking"
+        );
+    }
+    sim.run(1000).unwrap();
+    let e1 = sim.energy();
+    // The shrunk grains lose contacts and settle a little: what that releases is elastic and
+    // potential energy already stored, never more.
+    assert!(e1.total() < e0.total(), "energy grew: {e0:?} -> {e1:?}");
+    // Grains fall into the room made (0.4 m/s here), no faster than a fall of one diameter;
+    // an overlapping insertion flings them at metres per second.
+    let fastest = sim
+        .particles
+        .vel
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, f64::max);
+    let fall = (2.0 * 9.81 * 2.0 * sim.particles.max_radius()).sqrt();
+    assert!(
+        fastest < fall,
+        "a grain moves at {fastest} m/s after the shrink, > {fall}"
+    );
+
+    // Growing, or moving out of the old sphere, is refused with the reason.
+    let k = sim.particles.index_of(ids[0]).unwrap();
+    let (c, r) = (sim.particles.pos[k], sim.particles.radius[k]);
+    for (c2, r2) in [
+        (c, 1.1 * r),
+        (c + Vec3::new(0.5 * r, 0.0, 0.0), 0.6 * r),
+        (c, -1.0),
+    ] {
+        let err = sim
+            .shrink_particles(&[(k, c2, r2)])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("inside the current one"), "{err}");
+    }
+}
