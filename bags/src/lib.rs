@@ -6,7 +6,7 @@
 //!   with a periodic flush that bounds crash loss to about a second.
 //! - [`reader::Bag`]: opens a bag directory or `.mcap`, [`reader::BagInfo`] for `twin bag
 //!   info`, message iteration and decoding of the `msgs` types.
-//! - [`recover`]: salvages every complete message of a truncated, killed or damaged recording
+//! - [`mod@recover`]: salvages every complete message of a truncated, killed or damaged recording
 //!   into a new valid bag.
 //! - [`field`]: imports field CSVs (steady-state operating points or time series) as bags.
 //! - [`compare`]: field vs twin per operating point, response-surface statistics

@@ -126,10 +126,11 @@ pub struct DiggingSpec {
 
 /// The crop of a strip: the field's Jerusalem-artichoke plants ([`crate::crop`]) at the
 /// field's plants per area. The strip holds one plant per `spacing[0] · spacing[1]` m² of
-/// ground: plant k sits at x = (k + ½) · spacing[0] · spacing[1] / strip width (ground
+/// ground: plant k sits at x = (k + ½) · `spacing[0] · spacing[1]` / strip width (ground
 /// frame), at a pseudo-random y and yaw from the spec's seed, with its tuber centre
 /// `tuber_depth` below the surface. A plant goes in once the soil front has passed its
-/// farthest member; the soil grains in its way are removed (as a soil bin plants them).
+/// farthest member; the soil grains in its way shrink to clear it, or are removed when they
+/// would get too small for the time step (the plants placed with the strip are only removed).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct StripCrop {
@@ -1393,9 +1394,10 @@ impl DiggingStrip {
     }
 
     /// Soil taken out to place the plants so far against the soil their volume displaces,
-    /// both kg over the strip's width: `(taken, displaced)`. Every grain that touches a member
-    /// goes, so with grains much larger than the roots `taken` far exceeds `displaced`: the
-    /// plant then sits in a looser cavity than in the field. (0, 0) without crop.
+    /// both kg over the strip's width: `(taken, displaced)`. A grain in a member's way shrinks
+    /// to clear it, or goes when it would get too small for the step, so with grains much
+    /// larger than the roots `taken` still exceeds `displaced` (twin: 5-6x): the plant sits in
+    /// looser soil than in the field. (0, 0) without crop.
     pub fn crop_cavity_kg(&self) -> (f64, f64) {
         self.crop
             .as_ref()

@@ -123,7 +123,7 @@ pub struct SoilBinSpec {
     pub width: f64,
     /// Layers from the bottom up.
     pub layers: Vec<Layer>,
-    /// Base radius; radii are base × U(scale[0], scale[1]).
+    /// Base radius; radii are base × U(`scale[0]`, `scale[1]`).
     pub base_radius: f64,
     /// Radius scale range (the study: 0.5–1.5).
     pub scale: [f64; 2],

@@ -91,8 +91,9 @@ impl Preset {
     /// soil's alone (sandy loam, 6.9e-5 against 2.0e-4 s) instead of 23× (the field plant's
     /// stem: light, stiff, 9 mm). Plants are about 0.1 kg in some 270 kg/s of soil at
     /// 2 km/h; the fork drew 9.5 % less with them (2 seeds), likely from the grains removed
-    /// to make room for each plant, not from the plants: every 20 mm grain touching a member
-    /// goes, 1.8–2.4 kg of soil per plant where its volume displaces 0.25 kg
+    /// to make room for each plant, not from the plants: when every 20 mm grain touching a
+    /// member went, that was 1.8–2.4 kg of soil per plant where its volume displaces 0.25 kg;
+    /// shrinking the grains in the way instead takes 1.2–1.5 kg
     /// ([`crate::digging::DiggingStrip::crop_cavity_kg`]).
     pub fn crop(&self) -> StripCrop {
         match self {
