@@ -1214,8 +1214,9 @@ impl DiggingStrip {
         if !members.is_empty() {
             let p = &self.sim.particles;
             let near = |i: usize| p.pos[i].x + p.radius[i] > lo && p.pos[i].x - p.radius[i] < hi;
+            // Soil only: a member of an earlier plant keeps its size (and goes if in the way).
             let shrink: Vec<(usize, Vec3, f64)> = (0..p.len())
-                .filter(|&i| near(i))
+                .filter(|&i| near(i) && p.material[i] == self.soil)
                 .filter_map(|i| {
                     fitted_grain(&members, p.pos[i], p.radius[i], width, shrink_floor)
                         .filter(|&(_, r)| r < p.radius[i])
@@ -1396,7 +1397,7 @@ impl DiggingStrip {
     /// Soil taken out to place the plants so far against the soil their volume displaces,
     /// both kg over the strip's width: `(taken, displaced)`. A grain in a member's way shrinks
     /// to clear it, or goes when it would get too small for the step, so with grains much
-    /// larger than the roots `taken` still exceeds `displaced` (twin: 5-6x): the plant sits in
+    /// larger than the roots `taken` still exceeds `displaced` (twin: 5–7×): the plant sits in
     /// looser soil than in the field. (0, 0) without crop.
     pub fn crop_cavity_kg(&self) -> (f64, f64) {
         self.crop
