@@ -765,8 +765,7 @@ fn fitted_grain(
     for _ in 0..4 {
         let mut clear = true;
         for m in members {
-            let mut d = c - m.pos;
-            d.y -= width * (d.y / width).round();
+            let d = periodic_y(c - m.pos, width);
             let dist = d.norm();
             if dist >= m.radius + r {
                 continue;
@@ -796,10 +795,15 @@ fn overlaps_members(members: &[ParticleInit], c: &Vec3, r: f64, width: f64) -> b
         .any(|m| dist2_periodic_y(m.pos - c, width) < (m.radius + r) * (m.radius + r))
 }
 
+/// `d` with its y taken to the nearest periodic image (period `width`).
+fn periodic_y(mut d: Vec3, width: f64) -> Vec3 {
+    d.y -= width * (d.y / width).round();
+    d
+}
+
 /// Squared length of `d` with its y taken to the nearest periodic image (period `width`).
 fn dist2_periodic_y(d: Vec3, width: f64) -> f64 {
-    let dy = d.y - width * (d.y / width).round();
-    d.x * d.x + dy * dy + d.z * d.z
+    periodic_y(d, width).norm_squared()
 }
 
 /// The members and bonds (ids, bond set `set`) of plants.
@@ -1211,12 +1215,17 @@ impl DiggingStrip {
         let (lo, hi) = members.iter().fold((f64::MAX, f64::MIN), |(lo, hi), m| {
             (lo.min(m.pos.x - m.radius), hi.max(m.pos.x + m.radius))
         });
+        let near = |p: &Particles, i: usize| {
+            p.pos[i].x + p.radius[i] > lo && p.pos[i].x - p.radius[i] < hi
+        };
+        let in_way = |p: &Particles, i: usize| {
+            near(p, i) && overlaps_members(&members, &p.pos[i], p.radius[i], width)
+        };
         if !members.is_empty() {
             let p = &self.sim.particles;
-            let near = |i: usize| p.pos[i].x + p.radius[i] > lo && p.pos[i].x - p.radius[i] < hi;
             // Soil only: a member of an earlier plant keeps its size (and goes if in the way).
             let shrink: Vec<(usize, Vec3, f64)> = (0..p.len())
-                .filter(|&i| near(i) && p.material[i] == self.soil)
+                .filter(|&i| near(p, i) && p.material[i] == self.soil)
                 .filter_map(|i| {
                     fitted_grain(&members, p.pos[i], p.radius[i], width, shrink_floor)
                         .filter(|&(_, r)| r < p.radius[i])
@@ -1227,11 +1236,7 @@ impl DiggingStrip {
             // What is still in the way goes (by the `remove` rule below).
             let p = &self.sim.particles;
             taken_kg += (0..p.len())
-                .filter(|&i| {
-                    p.pos[i].x + p.radius[i] > lo
-                        && p.pos[i].x - p.radius[i] < hi
-                        && overlaps_members(&members, &p.pos[i], p.radius[i], width)
-                })
+                .filter(|&i| in_way(p, i))
                 .map(|i| p.mass[i])
                 .sum::<f64>();
         }
@@ -1240,13 +1245,7 @@ impl DiggingStrip {
         }
         let remove = |p: &Particles, i: usize| {
             let x = p.pos[i];
-            x.x < x_back
-                || x.z < floor
-                || x.x > x_far
-                || x.z > 2.0
-                || (x.x + p.radius[i] > lo
-                    && x.x - p.radius[i] < hi
-                    && overlaps_members(&members, &x, p.radius[i], width))
+            x.x < x_back || x.z < floor || x.x > x_far || x.z > 2.0 || in_way(p, i)
         };
         add.extend_from_slice(&members);
         // Glue of the grains left out (seam, plants) goes with them.

@@ -827,7 +827,7 @@ impl Simulation {
     /// taken out, kg.
     pub fn shrink_particles(&mut self, to: &[(usize, Vec3, f64)]) -> Result<f64, SimError> {
         let p = &mut self.particles;
-        let mut taken = 0.0;
+        // All checked before any is applied: a refused list leaves the particles as they were.
         for &(i, c, r) in to {
             let id = *p.id.get(i).ok_or_else(|| {
                 SimError::Config(format!("shrink: no particle at index {i} of {}", p.len()))
@@ -844,6 +844,9 @@ impl Simulation {
                     ),
                 });
             }
+        }
+        let mut taken = 0.0;
+        for &(i, c, r) in to {
             let m = p.mass[i] * (r / p.radius[i]).powi(3);
             taken += p.mass[i] - m;
             // The next half-kick uses the stored force: keep the accelerations it gives.

@@ -655,5 +655,9 @@ fn shrinking_grains_inside_their_old_spheres_puts_no_energy_in() {
             .unwrap_err()
             .to_string();
         assert!(err.contains("inside the current one"), "{err}");
+        assert_eq!(
+            sim.particles.radius[k], r,
+            "a refused shrink changed the grain"
+        );
     }
 }
