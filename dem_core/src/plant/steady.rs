@@ -160,6 +160,7 @@ pub fn run_steady(
     };
     let hitch = h / nf;
     let ns = nsnap.max(1) as f64;
+    let (taken_kg, displaced_kg) = plant.strip().crop_cavity_kg();
     Ok(SteadyResult {
         setpoints: sp,
         draught_n: d / nf,
@@ -177,8 +178,8 @@ pub fn run_steady(
         translocation_kg_s: tr / ns,
         crop_translocation_kg_s: tr_crop / ns,
         plants: plant.strip().plants_placed(),
-        crop_soil_taken_kg: plant.strip().crop_cavity_kg().0,
-        crop_soil_displaced_kg: plant.strip().crop_cavity_kg().1,
+        crop_soil_taken_kg: taken_kg,
+        crop_soil_displaced_kg: displaced_kg,
         bulk_density_behind: rho / ns,
         bulk_density_fresh: plant.strip().fresh_bulk_density(),
         particles: np / ns,
