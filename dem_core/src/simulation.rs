@@ -35,7 +35,7 @@
 //! particles. From 20,000 to 160,000 particles this holds the cost per particle-step where
 //! a two-pass step loses a third to memory traffic.
 
-use crate::bond::{BondKinematics, BondState, ParallelBond};
+use crate::bond::{BondForce, BondKinematics, BondState, ParallelBond};
 use crate::contact::lanes::{Hist2, Kin2, Par2, F2, V2};
 use crate::contact::{
     ContactHistory, ContactKinematics, ContactLaw, HertzNormal, HistoryColumns, HistorySlice,
@@ -436,6 +436,7 @@ impl SimulationBuilder {
             max_gap: 0.0,
             bond_params: self.bond_params,
             bonds,
+            bond_out: Vec::new(),
             bonds_broken: 0,
             stats: Stats::default(),
             short_contacts: AtomicU64::new(0),
@@ -581,6 +582,8 @@ pub struct Simulation {
     max_gap: f64,
     bond_params: Vec<ParallelBond>,
     bonds: Vec<BondEntry>,
+    /// Each bond's output of this step (kept between steps, so no step allocates).
+    bond_out: Vec<Option<BondForce>>,
     bonds_broken: u64,
     stats: Stats,
     short_contacts: AtomicU64,
@@ -1557,55 +1560,71 @@ impl Simulation {
         max_d2
     }
 
-    /// Parallel bonds, in bond order (sequential: bonds are few next to contacts, and a fixed
-    /// order keeps the sums deterministic).
+    /// Bonds per parallel job: enough to pay for a job (a bond update is a few hundred ns).
+    const BOND_CHUNK: usize = 128;
+
+    /// Parallel bonds: each bond's update in parallel (a bond owns its state), then their
+    /// forces added in bond order, so the sums, and the bits, do not depend on the threads.
     fn bond_forces(&mut self) {
+        use rayon::prelude::*;
         if self.bonds.is_empty() {
             return;
         }
         let dt = self.dt;
         let l = self.domain.lengths();
         let periodic = self.domain.periodic;
+        let p = &self.particles;
+        let params = &self.bond_params;
+        let mut out = std::mem::take(&mut self.bond_out);
+        out.resize(self.bonds.len(), None);
+        self.bonds
+            .par_iter_mut()
+            .zip(out.par_iter_mut())
+            .with_min_len(Self::BOND_CHUNK)
+            .for_each(|(b, o)| {
+                *o = None;
+                if b.state.broken {
+                    return;
+                }
+                let (i, j) = (b.i as usize, b.j as usize);
+                let mut d = p.pos[i] - p.pos[j];
+                for a in 0..3 {
+                    if periodic[a] {
+                        d[a] -= (d[a] / l[a]).round() * l[a];
+                    }
+                }
+                let dist = d.norm();
+                if dist.is_nan() || dist <= 0.0 {
+                    return;
+                }
+                let n = d / dist;
+                let (ri, rj) = (p.radius[i], p.radius[j]);
+                let overlap = ri + rj - dist;
+                let (li, lj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
+                let (wi, wj) = (p.omega[i], p.omega[j]);
+                let k = BondKinematics {
+                    normal: n,
+                    distance: dist,
+                    radius_i: ri,
+                    radius_j: rj,
+                    v_rel: p.vel[i] - p.vel[j] - (wi * li + wj * lj).cross(&n),
+                    omega_rel: wi - wj,
+                    spin: (wi + wj) * 0.5,
+                };
+                *o = Some(params[b.params as usize].update(&mut b.state, &k, dt));
+            });
         let p = &mut self.particles;
         let mut broke = 0;
-        for b in &mut self.bonds {
-            if b.state.broken {
-                continue;
-            }
+        for (b, f) in self.bonds.iter().zip(&out) {
+            let Some(f) = f else { continue };
             let (i, j) = (b.i as usize, b.j as usize);
-            let mut d = p.pos[i] - p.pos[j];
-            for a in 0..3 {
-                if periodic[a] {
-                    d[a] -= (d[a] / l[a]).round() * l[a];
-                }
-            }
-            let dist = d.norm();
-            if dist.is_nan() || dist <= 0.0 {
-                continue;
-            }
-            let n = d / dist;
-            let (ri, rj) = (p.radius[i], p.radius[j]);
-            let overlap = ri + rj - dist;
-            let (li, lj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
-            let (wi, wj) = (p.omega[i], p.omega[j]);
-            let k = BondKinematics {
-                normal: n,
-                distance: dist,
-                radius_i: ri,
-                radius_j: rj,
-                v_rel: p.vel[i] - p.vel[j] - (wi * li + wj * lj).cross(&n),
-                omega_rel: wi - wj,
-                spin: (wi + wj) * 0.5,
-            };
-            let f = self.bond_params[b.params as usize].update(&mut b.state, &k, dt);
-            if f.broke {
-                broke += 1;
-            }
+            broke += u64::from(f.broke);
             p.force[i] += f.force_i;
             p.force[j] -= f.force_i;
             p.torque[i] += f.torque_i;
             p.torque[j] += f.torque_j;
         }
+        self.bond_out = out;
         self.bonds_broken += broke;
     }
 

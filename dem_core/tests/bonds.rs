@@ -216,3 +216,90 @@ fn a_bonded_chain_is_stable_at_the_engines_step_and_not_at_the_single_spring_bou
     let (v, _) = chain_in_highest_mode(20, Some(single), 3000);
     assert!(v > 1.0, "unstable at {single} s: {v} m/s");
 }
+
+#[test]
+fn bonded_trimers_give_the_same_bits_on_any_thread_count() {
+    // 300 bent trimers (more bonds than one parallel job takes) thrown onto a floor: bonds,
+    // pair contacts and wall contacts all act, and the middle sphere's two bond forces are
+    // summed in bond order whatever the threads.
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let table = MaterialTable::new(
+                vec![
+                    Material::new("soil", 2600.0, 1e7, 0.3),
+                    Material::new("steel", 7865.0, 2.05e11, 0.3),
+                ],
+                &[],
+            )
+            .unwrap();
+            let r = 0.005;
+            let mut particles = Vec::new();
+            let mut seed = 12345u64;
+            let mut rnd = || {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            for k in 0..300u64 {
+                let (a, b, c) = (k % 10, (k / 10) % 10, k / 100);
+                let centre = Vec3::new(a as f64 * 0.035, b as f64 * 0.03, 0.02 + c as f64 * 0.03);
+                let v = Vec3::new(rnd(), rnd(), rnd() - 3.0) * 0.5;
+                // Arms 2r + 0.1 mm long, 35° up from a slightly random horizontal axis.
+                let axis = Vec3::new(1.0, 0.3 * rnd(), 0.0).normalize();
+                let (arm, up) = (2.0 * r + 1e-4, 35f64.to_radians());
+                let (along, lift) = (axis * arm * up.cos(), Vec3::z() * arm * up.sin());
+                for (x, id) in [
+                    (centre + along + lift, 3 * k),
+                    (centre, 3 * k + 1),
+                    (centre - along + lift, 3 * k + 2),
+                ] {
+                    particles.push(ParticleInit {
+                        vel: v,
+                        ..ParticleInit::at_rest(id, x, r, 0)
+                    });
+                }
+            }
+            let d = Domain {
+                lo: [-0.1, -0.1, -0.05],
+                hi: [0.45, 0.4, 0.3],
+                periodic: [false; 3],
+            };
+            let mut sim = SimulationBuilder::new(table, ContactLaw::default(), d)
+                .particles(particles)
+                .wall(Wall::plane("floor", Vec3::zeros(), Vec3::z(), 1))
+                .bonds(
+                    bond(),
+                    (0..300u64).flat_map(|k| [(3 * k, 3 * k + 1), (3 * k + 1, 3 * k + 2)]),
+                )
+                .build()
+                .unwrap();
+            sim.run(3000).unwrap();
+
+            let p = &sim.particles;
+            let mut v: Vec<(u64, [u64; 6])> = (0..p.len())
+                .map(|k| {
+                    let (x, w) = (p.pos[k], p.omega[k]);
+                    (p.id[k], [x.x, x.y, x.z, w.x, w.y, w.z].map(f64::to_bits))
+                })
+                .collect();
+            v.sort_unstable_by_key(|e| e.0);
+            let touching = sim.stats().pair_contacts + sim.stats().wall_contacts;
+            (v, touching, sim.bond_counts())
+        })
+    };
+    let one = run(1);
+    assert!(
+        one.1 > 100,
+        "only {} contacts: the dimers must collide",
+        one.1
+    );
+    assert_eq!(one.2, (600, 0), "bonds intact");
+    for threads in [2, 3] {
+        assert!(one == run(threads), "1 vs {threads} threads");
+    }
+}
