@@ -472,26 +472,28 @@ impl FreshSoil {
         let soil = table.id("soil").ok_or_else(|| {
             DiggingError::Invalid(format!("soil '{}' has no 'soil' material", spec.soil))
         })?;
-        let bin = SoilBinSpec {
-            length: spec.tile_length,
-            width: spec.strip_width(),
-            layers: vec![Layer {
-                material: soil,
-                thickness: spec.bed_depth,
-            }],
-            base_radius: spec.base_radius,
-            scale: spec.radius_scale,
-            target_bulk_density: spec.bulk_density,
-            periodic: [true, true],
-            seed: spec.seed,
-            rest_tolerance: 1e-3,
-            max_settle_s: spec.max_settle_s,
-            crop: None,
-            // The clay twin is calibrated on tiles packed by the full-friction loop.
-            compaction: crate::soil_bin::Compaction::FullFriction,
-        }
-        .generate(law, &table)?;
-        let mut tile = Self::from_bin(&bin);
+        let bin = || {
+            SoilBinSpec {
+                length: spec.tile_length,
+                width: spec.strip_width(),
+                layers: vec![Layer {
+                    material: soil,
+                    thickness: spec.bed_depth,
+                }],
+                base_radius: spec.base_radius,
+                scale: spec.radius_scale,
+                target_bulk_density: spec.bulk_density,
+                periodic: [true, true],
+                seed: spec.seed,
+                rest_tolerance: 1e-3,
+                max_settle_s: spec.max_settle_s,
+                crop: None,
+                // The clay twin is calibrated on tiles packed by the full-friction loop.
+                compaction: crate::soil_bin::Compaction::FullFriction,
+            }
+            .generate(law, &table)
+        };
+        let mut tile = Self::from_bin(&crate::simulation::on_pool(bin)?);
         if let Some(f) = spec.dimer_fraction.filter(|f| *f > 0.0) {
             tile.glue_dimers(f, spec.seed);
         }

@@ -551,6 +551,15 @@ struct WallContact {
     torque: Vec3,
 }
 
+/// Runs `f` on a worker thread of rayon's global pool (on the calling thread when it is one
+/// already) and returns its result. Run a stepping loop through this: a loop on a thread
+/// outside the pool hands every parallel pass of every step to the pool and sleeps on a
+/// futex for the answer, which for the twin's 2 000-particle strip on 2 cores costs about
+/// a tenth of its step; from inside the pool a pass starts on the caller's own worker.
+pub fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::scope(|_| f())
+}
+
 /// A running DEM simulation.
 #[derive(Debug)]
 pub struct Simulation {

@@ -278,7 +278,12 @@ pub fn spawn(plant: Plant, config: RuntimeConfig) -> RuntimeHandle {
     let can2 = can.clone();
     let thread = std::thread::Builder::new()
         .name("twin-runtime".into())
-        .spawn(move || run_loop(plant, config, rx, ctl_rx, s2, st2, can2))
+        // On a worker of the DEM's pool: the step's parallel passes start from there.
+        .spawn(move || {
+            dem_core::simulation::on_pool(move || {
+                run_loop(plant, config, rx, ctl_rx, s2, st2, can2)
+            })
+        })
         .expect("spawning the runtime thread");
     RuntimeHandle {
         commands: tx,

@@ -103,6 +103,14 @@ pub fn run_steady(
     tile: FreshSoil,
     options: &SteadyOptions,
 ) -> Result<SteadyResult, PlantError> {
+    crate::simulation::on_pool(|| steady_on_pool(config, tile, options))
+}
+
+fn steady_on_pool(
+    config: PlantConfig,
+    tile: FreshSoil,
+    options: &SteadyOptions,
+) -> Result<SteadyResult, PlantError> {
     let sp = config.initial;
     let mut config = config;
     // Keep enough disturbed soil behind the tool for the density measurement.
