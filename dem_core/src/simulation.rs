@@ -12,8 +12,9 @@
 //! [`Simulation::step`] is four parallel passes: the half kick and drift; the wall
 //! contacts; the pair contacts; the per-particle sums with the closing half kick, next to
 //! the walls' loads. The pair pass runs the contact law resolved once per step to concrete parts
-//! (`ContactLaw::dispatch`), and for the Hertz–Mindlin laws of the benchmark two contacts
-//! at a time in SIMD lanes (`contact::lanes`, same operations, same bits). Each pair's owner
+//! (`ContactLaw::dispatch`), and for the Hertz–Mindlin laws of the benchmark and the clay's
+//! hysteretic law two contacts at a time in SIMD lanes (`contact::lanes`, same operations,
+//! same bits). Each pair's owner
 //! (its lower index) sums its force in place; the partner's share goes to a slot in the
 //! partner's order, so the sum pass reads it contiguously. Pair histories are stored field
 //! by field and a law streams only the fields it uses. The lane pass takes every candidate
@@ -36,10 +37,10 @@
 //! a two-pass step loses a third to memory traffic.
 
 use crate::bond::{BondForce, BondKinematics, BondState, ParallelBond};
-use crate::contact::lanes::{Hist2, Kin2, Par2, F2, V2};
+use crate::contact::lanes::{Kin2, F2, V2};
 use crate::contact::{
-    ContactHistory, ContactKinematics, ContactLaw, HertzNormal, HistoryColumns, HistorySlice,
-    Kernel, KernelUser, LaneRolling, MindlinTotal, NormalSide, RollingSide, TangentialSide,
+    ContactHistory, ContactKinematics, ContactLaw, HistoryColumns, HistorySlice, Kernel,
+    KernelUser, LaneLaw, NormalSide, RollingSide, TangentialSide,
 };
 use crate::domain::{Domain, NO_SHIFT};
 use crate::material::{MaterialError, MaterialTable};
@@ -2086,7 +2087,7 @@ impl KernelUser for PairLoop<'_, '_> {
         split_jobs(ctx, self.all, &|job| pair_chunk(&kernel, ctx, job))
     }
 
-    fn run_lanes<R: LaneRolling>(self, kernel: Kernel<HertzNormal, MindlinTotal, R>) -> usize {
+    fn run_lanes<L: LaneLaw>(self, kernel: L) -> usize {
         let ctx = self.ctx;
         split_jobs(ctx, self.all, &|job| pair_chunk_lanes(&kernel, ctx, job))
     }
@@ -2145,11 +2146,7 @@ thread_local! {
 /// touching distance, the lane pass computes their kinematics (the same operations as
 /// `pair_chunk`) and the law two contacts at a time, and the sums are taken in pair order,
 /// so the results are those of `pair_chunk` bit for bit.
-fn pair_chunk_lanes<R: LaneRolling>(
-    law: &Kernel<HertzNormal, MindlinTotal, R>,
-    c: &PairContext,
-    job: PairJob,
-) -> usize {
+fn pair_chunk_lanes<L: LaneLaw>(law: &L, c: &PairContext, job: PairJob) -> usize {
     BATCHES.with(|cell| {
         let b = &mut cell.borrow_mut();
         #[cfg(target_arch = "x86_64")]
@@ -2165,8 +2162,8 @@ fn pair_chunk_lanes<R: LaneRolling>(
 /// operations: no fused multiply-adds, so the same bits).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn pair_chunk_batched_avx2<R: LaneRolling>(
-    law: &Kernel<HertzNormal, MindlinTotal, R>,
+fn pair_chunk_batched_avx2<L: LaneLaw>(
+    law: &L,
     c: &PairContext,
     job: PairJob,
     b: &mut Batch,
@@ -2175,12 +2172,7 @@ fn pair_chunk_batched_avx2<R: LaneRolling>(
 }
 
 #[inline(always)]
-fn pair_chunk_batched<R: LaneRolling>(
-    law: &Kernel<HertzNormal, MindlinTotal, R>,
-    c: &PairContext,
-    job: PairJob,
-    b: &mut Batch,
-) -> usize {
+fn pair_chunk_batched<L: LaneLaw>(law: &L, c: &PairContext, job: PairJob, b: &mut Batch) -> usize {
     let PairJob {
         i0,
         hist,
@@ -2260,8 +2252,8 @@ fn pair_chunk_batched<R: LaneRolling>(
 /// (= pair) order; a pair whose overlap is zero or less ends its contact, as in
 /// `pair_chunk`. Returns the touching pairs.
 #[inline(always)]
-fn flush_lanes<R: LaneRolling>(
-    law: &Kernel<HertzNormal, MindlinTotal, R>,
+fn flush_lanes<L: LaneLaw>(
+    law: &L,
     c: &PairContext,
     b: &mut Batch,
     hist: &mut HistorySlice,
@@ -2304,17 +2296,9 @@ fn flush_lanes<R: LaneRolling>(
             omega_rel: wi.sub(wj),
         };
         let pair = |q: usize| c.mats.pair(b.pair[q].0, b.pair[q].1);
-        let p = Par2::new(pair(a), pair(z));
         let (ka, kz) = (b.kl[a] as usize, b.kl[z] as usize);
-        let mut h = Hist2 {
-            tangential: V2::new(hist.tangential(ka).into(), hist.tangential(kz).into()),
-            rolling: if R::SPRING {
-                V2::new(hist.rolling(ka).into(), hist.rolling(kz).into())
-            } else {
-                V2::zero()
-            },
-        };
-        let out = law.evaluate2(&k, li, lj, &p, &mut h, dt);
+        let mut h = law.load2(hist, ka, kz);
+        let out = law.lanes(&k, li, lj, pair(a), pair(z), &mut h, dt);
         for (lane, q) in [a, z].into_iter().enumerate().take(z + 1 - a) {
             let kl = b.kl[q] as usize;
             if touching & (1 << lane) == 0 {
@@ -2327,10 +2311,7 @@ fn flush_lanes<R: LaneRolling>(
                 continue;
             }
             count += 1;
-            hist.set_tangential(kl, Vec3::from(h.tangential.lane(lane)));
-            if R::SPRING {
-                hist.set_rolling(kl, Vec3::from(h.rolling.lane(lane)));
-            }
+            law.store_lane(hist, kl, &h, lane);
             hist.count_step(kl);
             let f = Vec3::from(out.force.lane(lane));
             let o = b.owner[q] as usize;
@@ -2619,10 +2600,7 @@ impl KernelUser for Sweep<'_> {
         self.execute(&|job| pair_chunk(&kernel, ctx, job))
     }
 
-    fn run_lanes<R: LaneRolling>(
-        self,
-        kernel: Kernel<HertzNormal, MindlinTotal, R>,
-    ) -> (usize, f64) {
+    fn run_lanes<L: LaneLaw>(self, kernel: L) -> (usize, f64) {
         let ctx = self.ctx;
         self.execute(&|job| pair_chunk_lanes(&kernel, ctx, job))
     }

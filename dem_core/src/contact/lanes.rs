@@ -1,6 +1,7 @@
 //! Two contacts at a time: the Hertz–Mindlin laws of the benchmark (Hertz normal part,
-//! Mindlin total form, no/cdt/epsd2 rolling) evaluated on pairs of contacts in SIMD lanes
-//! (`wide::f64x2`: SSE2 on x86-64, plain arrays elsewhere).
+//! Mindlin total form, no/cdt/epsd2 rolling) and the clay's law (hysteretic spring with
+//! linear cohesion, Mindlin incremental form, epsd2 rolling) evaluated on pairs of contacts
+//! in SIMD lanes (`wide::f64x2`: SSE2 on x86-64, plain arrays elsewhere).
 //!
 //! A contact loop is latency-bound: each contact is a chain of square roots and divisions.
 //! Two contacts per instruction halve the arithmetic and run two chains side by side. Every
@@ -8,12 +9,13 @@
 //! (branches become blends of both outcomes), so the results are bit-identical to the scalar
 //! kernel: `tests` checks it on random contacts covering every branch.
 
-use super::MindlinTotal;
 use super::{
     ConstantTorqueRolling, ElasticPlasticRolling, HertzNormal, Kernel, NoRolling, RollingSide,
 };
+use super::{HistorySlice, HystereticLinear, MindlinIncremental, MindlinTotal};
+use super::{NormalSide, TangentialSide};
 use crate::material::PairParams;
-use wide::{f64x2, CmpGt, CmpLe, CmpLt};
+use wide::{f64x2, CmpGe, CmpGt, CmpLe, CmpLt};
 
 /// Two f64 lanes.
 pub(crate) type F2 = f64x2;
@@ -299,6 +301,210 @@ impl<R: LaneRolling> Kernel<HertzNormal, MindlinTotal, R> {
     }
 }
 
+/// A law with a two-contact form, for the batched pair loop: how it reads and writes the
+/// history columns of two contacts, and its forces for both. Every lane performs the
+/// operations of the scalar kernel ([`LaneLaw::scalar`]) in its order, so the same bits.
+pub(crate) trait LaneLaw: Copy + Sync {
+    /// Normal part of the scalar kernel.
+    type N: NormalSide;
+    /// Tangential part of the scalar kernel.
+    type T: TangentialSide;
+    /// Rolling part of the scalar kernel.
+    type R: RollingSide;
+    /// The history fields the law uses, for two contacts.
+    type Hist: Copy;
+    /// The same law as a scalar kernel (for loops without a lane form).
+    fn scalar(&self) -> Kernel<Self::N, Self::T, Self::R>;
+    /// The histories of contacts `ka` and `kz`.
+    fn load2(&self, c: &HistorySlice, ka: usize, kz: usize) -> Self::Hist;
+    /// Forces and torques of both contacts (pair constants `pa`, `pz`), updating `h`.
+    #[allow(clippy::too_many_arguments)]
+    fn lanes(
+        &self,
+        k: &Kin2,
+        li: F2,
+        lj: F2,
+        pa: &PairParams,
+        pz: &PairParams,
+        h: &mut Self::Hist,
+        dt: F2,
+    ) -> Out2;
+    /// Writes lane `lane` of `h` back as the history of contact `kl` (the step count is the
+    /// caller's).
+    fn store_lane(&self, c: &mut HistorySlice, kl: usize, h: &Self::Hist, lane: usize);
+}
+
+impl<R: LaneRolling> LaneLaw for Kernel<HertzNormal, MindlinTotal, R> {
+    type N = HertzNormal;
+    type T = MindlinTotal;
+    type R = R;
+    type Hist = Hist2;
+
+    fn scalar(&self) -> Self {
+        *self
+    }
+
+    #[inline(always)]
+    fn load2(&self, c: &HistorySlice, ka: usize, kz: usize) -> Hist2 {
+        Hist2 {
+            tangential: V2::new(c.tangential(ka).into(), c.tangential(kz).into()),
+            rolling: if R::SPRING {
+                V2::new(c.rolling(ka).into(), c.rolling(kz).into())
+            } else {
+                V2::zero()
+            },
+        }
+    }
+
+    #[inline(always)]
+    fn lanes(
+        &self,
+        k: &Kin2,
+        li: F2,
+        lj: F2,
+        pa: &PairParams,
+        pz: &PairParams,
+        h: &mut Hist2,
+        dt: F2,
+    ) -> Out2 {
+        self.evaluate2(k, li, lj, &Par2::new(pa, pz), h, dt)
+    }
+
+    #[inline(always)]
+    fn store_lane(&self, c: &mut HistorySlice, kl: usize, h: &Hist2, lane: usize) {
+        c.set_tangential(kl, h.tangential.lane(lane).into());
+        if R::SPRING {
+            c.set_rolling(kl, h.rolling.lane(lane).into());
+        }
+    }
+}
+
+/// The history fields of the clay's law, for two contacts.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct HistClay2 {
+    /// Incremental elastic tangential force.
+    pub tangential: V2,
+    /// Tangential stiffness of the last step.
+    pub tangential_stiffness: F2,
+    /// Rolling spring torque.
+    pub rolling: V2,
+    /// Hysteretic δ_max and δ0.
+    pub delta_max: F2,
+    pub delta_0: F2,
+}
+
+impl LaneLaw for Kernel<HystereticLinear, MindlinIncremental, ElasticPlasticRolling> {
+    type N = HystereticLinear;
+    type T = MindlinIncremental;
+    type R = ElasticPlasticRolling;
+    type Hist = HistClay2;
+
+    fn scalar(&self) -> Self {
+        *self
+    }
+
+    #[inline(always)]
+    fn load2(&self, c: &HistorySlice, ka: usize, kz: usize) -> HistClay2 {
+        let (na, nz) = (c.normal(ka), c.normal(kz));
+        HistClay2 {
+            tangential: V2::new(c.tangential(ka).into(), c.tangential(kz).into()),
+            tangential_stiffness: F2::new([c.tangential_stiffness(ka), c.tangential_stiffness(kz)]),
+            rolling: V2::new(c.rolling(ka).into(), c.rolling(kz).into()),
+            delta_max: F2::new([na[0], nz[0]]),
+            delta_0: F2::new([na[1], nz[1]]),
+        }
+    }
+
+    #[inline(always)]
+    fn lanes(
+        &self,
+        k: &Kin2,
+        li: F2,
+        lj: F2,
+        pa: &PairParams,
+        pz: &PairParams,
+        h: &mut HistClay2,
+        dt: F2,
+    ) -> Out2 {
+        let two = |f: fn(&PairParams) -> f64| F2::new([f(pa), f(pz)]);
+        let HystereticLinear(hy, coh) = self.normal;
+        // Hysteretic spring (`HystereticNormal::response`).
+        let e = two(|p| p.restitution);
+        let k1 = F2::splat(5.0) * k.r_eff * two(|p| p.yield_strength);
+        let k2 = k1 / (e * e);
+        let delta = k.overlap;
+        let dmax = h.delta_max.max(delta);
+        let d0 = dmax * (F2::ONE - k1 / k2);
+        h.delta_max = dmax;
+        h.delta_0 = d0;
+        let loading = delta.cmp_ge(dmax);
+        let unloading = !loading & delta.cmp_gt(d0);
+        let spring = loading.blend(k1 * delta, unloading.blend(k2 * (delta - d0), F2::ZERO));
+        let kc = loading.blend(k1, unloading.blend(k2, F2::ZERO));
+        let damping = if hy.damping_factor > 0.0 {
+            let d = F2::splat(-2.0 * hy.damping_factor) * (k.m_eff * kc).sqrt() * k.vn;
+            kc.cmp_gt(F2::ZERO).blend(d, F2::ZERO)
+        } else {
+            F2::ZERO
+        };
+        let load = (spring + damping).max(F2::ZERO);
+        // Linear cohesion (`LinearCohesion::apply`; the lanes touch, so δ > 0).
+        let density = F2::splat(coh.energy_density) * two(|p| p.cohesion_scale);
+        let area = F2::splat(coh.area.factor()) * k.r_eff * delta.max(F2::ZERO);
+        let fn_ = load - density * area;
+        // The shear stiffness (`NormalResponse::shear_stiffness`).
+        let st = match hy.stiffness_factor {
+            Some(s) => F2::splat(s) * k1,
+            None => F2::splat(8.0) * two(|p| p.shear_eff) * (k.r_eff * delta.max(F2::ZERO)).sqrt(),
+        };
+        // Mindlin, incremental form (`MindlinIncremental::force`).
+        let c = F2::splat(-2.0 * (5.0f64 / 6.0).sqrt());
+        let gamma = c * two(|p| p.beta) * (st * k.m_eff).sqrt();
+        let limit = two(|p| p.friction) * load;
+        let fe = h.tangential.tangential_part(k.normal);
+        let ts = h.tangential_stiffness;
+        let soften = ts.cmp_gt(st) & ts.cmp_gt(F2::ZERO);
+        let fe = if soften.any() {
+            V2::blend(soften, fe.scale(st / ts), fe)
+        } else {
+            fe
+        };
+        h.tangential_stiffness = st;
+        let fe = fe.sub(k.vt.scale(st).scale(dt));
+        let s2 = fe.norm_squared();
+        let slip = s2.cmp_gt(limit * limit);
+        let ft = if slip.any() {
+            let capped = fe.scale(limit / s2.sqrt());
+            h.tangential = V2::blend(slip, capped, fe);
+            V2::blend(slip, capped, fe.sub(k.vt.scale(gamma)))
+        } else {
+            h.tangential = fe;
+            fe.sub(k.vt.scale(gamma))
+        };
+        let rt = self
+            .rolling
+            .torque2(k, &Par2::new(pa, pz), load, st, &mut h.rolling, dt);
+        // The pair loop's sums (`pair_chunk`).
+        let arm = k.normal.cross(ft);
+        Out2 {
+            force: k.normal.scale(fn_).add(ft),
+            torque_i: arm.neg().scale(li).add(rt),
+            torque_j: arm.neg().scale(lj).sub(rt),
+        }
+    }
+
+    #[inline(always)]
+    fn store_lane(&self, c: &mut HistorySlice, kl: usize, h: &HistClay2, lane: usize) {
+        c.set_tangential(kl, h.tangential.lane(lane).into());
+        c.set_tangential_stiffness(kl, h.tangential_stiffness.to_array()[lane]);
+        c.set_rolling(kl, h.rolling.lane(lane).into());
+        c.set_normal(
+            kl,
+            [h.delta_max.to_array()[lane], h.delta_0.to_array()[lane]],
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -413,6 +619,130 @@ mod tests {
             slips > 500 && sticks > 500 && zero_spin > 100,
             "{slips} {sticks} {zero_spin}"
         );
+    }
+
+    #[test]
+    fn the_clay_lanes_are_bit_identical_to_the_scalar_parts() {
+        use crate::contact::{CohesionArea, HystereticNormal, LinearCohesion};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut m = Material::new("clay", 2600.0, 5e7, 0.3);
+        m.yield_strength = 2e6;
+        let mut p = PairParams::mix(&m, &m, m.defaults);
+        (p.friction, p.rolling_friction, p.restitution) = (0.5, 0.2, 0.3);
+        let unit = |rng: &mut rand_chacha::ChaCha8Rng| {
+            Vec3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+            .normalize()
+        };
+        // Branch counts over all cases: loading, unloading, below δ0, softening, sliding.
+        let mut seen = [0usize; 5];
+        for (stiffness_factor, damping_factor) in [(Some(0.4), 0.5), (None, 0.0), (None, 0.5)] {
+            let law = Kernel::new(
+                HystereticLinear(
+                    HystereticNormal {
+                        stiffness_factor,
+                        damping_factor,
+                    },
+                    LinearCohesion {
+                        energy_density: 3e5,
+                        area: CohesionArea::V2,
+                    },
+                ),
+                MindlinIncremental,
+                ElasticPlasticRolling {},
+            );
+            for case in 0..3000 {
+                let one = |rng: &mut rand_chacha::ChaCha8Rng| {
+                    let s = 10f64.powf(rng.random_range(-4.0..0.5));
+                    let overlap = 1e-3 * rng.random_range(0.01..1.0);
+                    // δ_max below, at or above δ, so all three branches come up.
+                    let dmax = overlap * [0.5, 1.0, 1.05, 1.5, 3.0][case % 5];
+                    let kin = ContactKinematics {
+                        normal: unit(rng),
+                        overlap,
+                        r_eff: rng.random_range(0.008..0.012),
+                        m_eff: rng.random_range(0.02..0.05),
+                        vn: rng.random_range(-1.0..1.0) * s,
+                        vt: unit(rng) * s,
+                        omega_rel: unit(rng) * s * 50.0,
+                    };
+                    let h = ContactHistory {
+                        tangential: unit(rng) * rng.random_range(0.0..200.0),
+                        tangential_stiffness: rng.random_range(0.0..2e6),
+                        rolling: unit(rng) * rng.random_range(0.0..2.0),
+                        normal: [dmax, dmax * (1.0 - p.restitution * p.restitution)],
+                        steps: 3,
+                    };
+                    let li = 0.02 - 0.5 * overlap;
+                    (kin, h, li, li + 0.002)
+                };
+                let (a, b) = (one(&mut rng), one(&mut rng));
+                let dt = 1e-4;
+                let k2 = Kin2 {
+                    normal: V2::new(a.0.normal.into(), b.0.normal.into()),
+                    overlap: F2::new([a.0.overlap, b.0.overlap]),
+                    r_eff: F2::new([a.0.r_eff, b.0.r_eff]),
+                    m_eff: F2::new([a.0.m_eff, b.0.m_eff]),
+                    vn: F2::new([a.0.vn, b.0.vn]),
+                    vt: V2::new(a.0.vt.into(), b.0.vt.into()),
+                    omega_rel: V2::new(a.0.omega_rel.into(), b.0.omega_rel.into()),
+                };
+                let mut h2 = HistClay2 {
+                    tangential: V2::new(a.1.tangential.into(), b.1.tangential.into()),
+                    tangential_stiffness: F2::new([
+                        a.1.tangential_stiffness,
+                        b.1.tangential_stiffness,
+                    ]),
+                    rolling: V2::new(a.1.rolling.into(), b.1.rolling.into()),
+                    delta_max: F2::new([a.1.normal[0], b.1.normal[0]]),
+                    delta_0: F2::new([a.1.normal[1], b.1.normal[1]]),
+                };
+                let out = law.lanes(
+                    &k2,
+                    F2::new([a.2, b.2]),
+                    F2::new([a.3, b.3]),
+                    &p,
+                    &p,
+                    &mut h2,
+                    F2::splat(dt),
+                );
+                for (lane, (kin, h0, li, lj)) in [a, b].into_iter().enumerate() {
+                    let mut h = h0;
+                    let cf = law.evaluate(&kin, &p, &mut h, dt);
+                    let arm = kin.normal.cross(&cf.tangential);
+                    let f = kin.normal * cf.normal + cf.tangential;
+                    let ti = -arm * li + cf.rolling_torque;
+                    let tj = -arm * lj - cf.rolling_torque;
+                    let bits = |x: Vec3| x.map(f64::to_bits);
+                    let at = |x: F2| x.to_array()[lane].to_bits();
+                    assert_eq!(bits(f), bits(v(out.force.lane(lane))), "force, case {case}");
+                    assert_eq!(bits(ti), bits(v(out.torque_i.lane(lane))), "torque i");
+                    assert_eq!(bits(tj), bits(v(out.torque_j.lane(lane))), "torque j");
+                    assert_eq!(bits(h.tangential), bits(v(h2.tangential.lane(lane))));
+                    assert_eq!(
+                        h.tangential_stiffness.to_bits(),
+                        at(h2.tangential_stiffness)
+                    );
+                    assert_eq!(bits(h.rolling), bits(v(h2.rolling.lane(lane))));
+                    assert_eq!(h.normal[0].to_bits(), at(h2.delta_max), "δ_max");
+                    assert_eq!(h.normal[1].to_bits(), at(h2.delta_0), "δ0");
+                    let (dmax, d0) = (h0.normal[0], h0.normal[0] * (1.0 - 0.09));
+                    seen[0] += (kin.overlap >= dmax) as usize;
+                    seen[1] += (kin.overlap < dmax && kin.overlap > d0) as usize;
+                    seen[2] += (kin.overlap <= d0) as usize;
+                    seen[3] += (h0.tangential_stiffness > h.tangential_stiffness) as usize;
+                    // Sliding: the tangential force at μ times the repulsive load.
+                    let cohesion = 3e5 * CohesionArea::V2.area(kin.overlap, kin.r_eff);
+                    let load = cf.normal + cohesion;
+                    let slid = (cf.tangential.norm() - p.friction * load).abs();
+                    seen[4] += (load > 0.0 && slid < 1e-9 * cf.tangential.norm()) as usize;
+                }
+            }
+        }
+        assert!(seen.iter().all(|&n| n > 300), "branches seen: {seen:?}");
     }
 
     #[test]

@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 pub use cohesion::{CohesionArea, CohesionModel, LinearCohesion};
 pub use hysteretic::HystereticNormal;
 pub use jkr::{JkrCohesion, JkrFrictionLoad};
-pub(crate) use lanes::LaneRolling;
+pub(crate) use lanes::LaneLaw;
 pub use normal::{HertzNormal, NormalModel};
 pub(crate) use rolling::NoRolling;
 pub use rolling::{ConstantTorqueRolling, ElasticPlasticRolling, RollingModel};
@@ -311,7 +311,7 @@ impl ContactLaw {
                 if self.tangential == mindlin(Incremental)
                     && matches!(self.rolling, RollingModel::ElasticPlastic(_)) =>
             {
-                user.run(Kernel::new(
+                user.run_lanes(Kernel::new(
                     HystereticLinear(hy, c),
                     MindlinIncremental,
                     ElasticPlasticRolling {},
@@ -663,6 +663,30 @@ impl<'a> HistorySlice<'a> {
         self.rolling[k]
     }
 
+    /// Tangential stiffness of the last step of contact `k`.
+    #[inline(always)]
+    pub fn tangential_stiffness(&self, k: usize) -> f64 {
+        self.tangential_stiffness[k]
+    }
+
+    /// Normal part state of contact `k`.
+    #[inline(always)]
+    pub fn normal(&self, k: usize) -> [f64; 2] {
+        self.normal[k]
+    }
+
+    /// Sets the tangential stiffness of contact `k`.
+    #[inline(always)]
+    pub fn set_tangential_stiffness(&mut self, k: usize, v: f64) {
+        self.tangential_stiffness[k] = v;
+    }
+
+    /// Sets the normal part state of contact `k`.
+    #[inline(always)]
+    pub fn set_normal(&mut self, k: usize, v: [f64; 2]) {
+        self.normal[k] = v;
+    }
+
     /// Sets the tangential spring of contact `k`.
     #[inline(always)]
     pub fn set_tangential(&mut self, k: usize, v: Vec3) {
@@ -702,13 +726,13 @@ pub(crate) trait KernelUser {
         kernel: Kernel<N, T, R>,
     ) -> Self::Output;
 
-    /// Runs with a kernel that also has a two-contact form ([`Kernel::evaluate2`]); by
-    /// default as [`KernelUser::run`].
-    fn run_lanes<R: LaneRolling>(self, kernel: Kernel<HertzNormal, MindlinTotal, R>) -> Self::Output
+    /// Runs with a kernel that also has a two-contact form ([`LaneLaw`]); by default as
+    /// [`KernelUser::run`] on its scalar form.
+    fn run_lanes<L: LaneLaw>(self, kernel: L) -> Self::Output
     where
         Self: Sized,
     {
-        self.run(kernel)
+        self.run(kernel.scalar())
     }
 }
 
