@@ -557,6 +557,8 @@ struct WallContact {
 /// outside the pool hands every parallel pass of every step to the pool and sleeps on a
 /// futex for the answer, which for the twin's 2 000-particle strip on 2 cores costs about
 /// a tenth of its step; from inside the pool a pass starts on the caller's own worker.
+/// The loop holds that worker until it returns: other rayon work of the process meanwhile
+/// runs on the other workers (and a pass of the loop may take a piece of it while it waits).
 pub fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     rayon::scope(|_| f())
 }

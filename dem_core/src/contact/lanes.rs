@@ -388,8 +388,9 @@ pub(crate) struct HistClay2 {
     pub tangential_stiffness: F2,
     /// Rolling spring torque.
     pub rolling: V2,
-    /// Hysteretic δ_max and δ0.
+    /// Hysteretic δ_max, the largest overlap so far.
     pub delta_max: F2,
+    /// Hysteretic δ0, the residual overlap of the unloading line.
     pub delta_0: F2,
 }
 
