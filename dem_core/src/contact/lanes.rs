@@ -518,6 +518,47 @@ mod tests {
         Vec3::new(a[0], a[1], a[2])
     }
 
+    /// Two contacts' kinematics in lanes.
+    fn kin2(a: &ContactKinematics, b: &ContactKinematics) -> Kin2 {
+        Kin2 {
+            normal: V2::new(a.normal.into(), b.normal.into()),
+            overlap: F2::new([a.overlap, b.overlap]),
+            r_eff: F2::new([a.r_eff, b.r_eff]),
+            m_eff: F2::new([a.m_eff, b.m_eff]),
+            vn: F2::new([a.vn, b.vn]),
+            vt: V2::new(a.vt.into(), b.vt.into()),
+            omega_rel: V2::new(a.omega_rel.into(), b.omega_rel.into()),
+        }
+    }
+
+    /// The pair loop's sums of the scalar force `cf` equal lane `lane` of `out`, bit for bit.
+    fn assert_same_sums(
+        kin: &ContactKinematics,
+        cf: &crate::contact::ContactForce,
+        li: f64,
+        lj: f64,
+        out: &Out2,
+        lane: usize,
+        case: usize,
+    ) {
+        let arm = kin.normal.cross(&cf.tangential);
+        let f = kin.normal * cf.normal + cf.tangential;
+        let ti = -arm * li + cf.rolling_torque;
+        let tj = -arm * lj - cf.rolling_torque;
+        let bits = |x: Vec3| x.map(f64::to_bits);
+        assert_eq!(bits(f), bits(v(out.force.lane(lane))), "force, case {case}");
+        assert_eq!(
+            bits(ti),
+            bits(v(out.torque_i.lane(lane))),
+            "torque i, case {case}"
+        );
+        assert_eq!(
+            bits(tj),
+            bits(v(out.torque_j.lane(lane))),
+            "torque j, case {case}"
+        );
+    }
+
     fn check<R: LaneRolling>(k: Kernel<HertzNormal, MindlinTotal, R>, seed: u64) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut m = Material::new("m", 2600.0, 5.2e7, 0.3);
@@ -565,15 +606,7 @@ mod tests {
             let a = one(&mut rng);
             let b = one(&mut rng);
             let dt = 3.2e-5;
-            let k2 = Kin2 {
-                normal: V2::new(a.0.normal.into(), b.0.normal.into()),
-                overlap: F2::new([a.0.overlap, b.0.overlap]),
-                r_eff: F2::new([a.0.r_eff, b.0.r_eff]),
-                m_eff: F2::new([a.0.m_eff, b.0.m_eff]),
-                vn: F2::new([a.0.vn, b.0.vn]),
-                vt: V2::new(a.0.vt.into(), b.0.vt.into()),
-                omega_rel: V2::new(a.0.omega_rel.into(), b.0.omega_rel.into()),
-            };
+            let k2 = kin2(&a.0, &b.0);
             let mut h2 = Hist2 {
                 tangential: V2::new(a.1.tangential.into(), b.1.tangential.into()),
                 rolling: V2::new(a.1.rolling.into(), b.1.rolling.into()),
@@ -589,14 +622,8 @@ mod tests {
             for (lane, (kin, h0, li, lj)) in [a, b].into_iter().enumerate() {
                 let mut h = h0;
                 let cf = k.evaluate(&kin, &p, &mut h, dt);
-                let arm = kin.normal.cross(&cf.tangential);
-                let f = kin.normal * cf.normal + cf.tangential;
-                let ti = -arm * li + cf.rolling_torque;
-                let tj = -arm * lj - cf.rolling_torque;
                 let bits = |x: Vec3| x.map(f64::to_bits);
-                assert_eq!(bits(f), bits(v(out.force.lane(lane))), "force, case {case}");
-                assert_eq!(bits(ti), bits(v(out.torque_i.lane(lane))), "torque i");
-                assert_eq!(bits(tj), bits(v(out.torque_j.lane(lane))), "torque j");
+                assert_same_sums(&kin, &cf, li, lj, &out, lane, case);
                 assert_eq!(
                     bits(h.tangential),
                     bits(v(h2.tangential.lane(lane))),
@@ -682,15 +709,7 @@ mod tests {
                 };
                 let (a, b) = (one(&mut rng), one(&mut rng));
                 let dt = 1e-4;
-                let k2 = Kin2 {
-                    normal: V2::new(a.0.normal.into(), b.0.normal.into()),
-                    overlap: F2::new([a.0.overlap, b.0.overlap]),
-                    r_eff: F2::new([a.0.r_eff, b.0.r_eff]),
-                    m_eff: F2::new([a.0.m_eff, b.0.m_eff]),
-                    vn: F2::new([a.0.vn, b.0.vn]),
-                    vt: V2::new(a.0.vt.into(), b.0.vt.into()),
-                    omega_rel: V2::new(a.0.omega_rel.into(), b.0.omega_rel.into()),
-                };
+                let k2 = kin2(&a.0, &b.0);
                 let mut h2 = HistClay2 {
                     tangential: V2::new(a.1.tangential.into(), b.1.tangential.into()),
                     tangential_stiffness: F2::new([
@@ -713,15 +732,9 @@ mod tests {
                 for (lane, (kin, h0, li, lj)) in [a, b].into_iter().enumerate() {
                     let mut h = h0;
                     let cf = law.evaluate(&kin, &p, &mut h, dt);
-                    let arm = kin.normal.cross(&cf.tangential);
-                    let f = kin.normal * cf.normal + cf.tangential;
-                    let ti = -arm * li + cf.rolling_torque;
-                    let tj = -arm * lj - cf.rolling_torque;
                     let bits = |x: Vec3| x.map(f64::to_bits);
+                    assert_same_sums(&kin, &cf, li, lj, &out, lane, case);
                     let at = |x: F2| x.to_array()[lane].to_bits();
-                    assert_eq!(bits(f), bits(v(out.force.lane(lane))), "force, case {case}");
-                    assert_eq!(bits(ti), bits(v(out.torque_i.lane(lane))), "torque i");
-                    assert_eq!(bits(tj), bits(v(out.torque_j.lane(lane))), "torque j");
                     assert_eq!(bits(h.tangential), bits(v(h2.tangential.lane(lane))));
                     assert_eq!(
                         h.tangential_stiffness.to_bits(),
