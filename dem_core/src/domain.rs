@@ -34,13 +34,25 @@ impl Domain {
     pub fn wrap(&self, p: &mut Vec3) {
         for a in 0..3 {
             if self.periodic[a] {
-                let l = self.hi[a] - self.lo[a];
+                let (lo, hi) = (self.lo[a], self.hi[a]);
+                let l = hi - lo;
                 let mut x = p[a];
-                while x < self.lo[a] {
+                // One box length either way is all a particle moves between two builds; a
+                // farther one (a blow-up) is wrapped in one step, not by a loop that never
+                // ends for a huge or infinite coordinate (which becomes NaN, and the
+                // neighbour build reports it).
+                if x < lo {
                     x += l;
-                }
-                while x >= self.hi[a] {
+                } else if x >= hi {
                     x -= l;
+                }
+                if !(x >= lo && x < hi) && x.is_finite() {
+                    x = lo + (x - lo).rem_euclid(l);
+                    if x >= hi {
+                        x = lo;
+                    }
+                } else if !x.is_finite() {
+                    x = f64::NAN;
                 }
                 p[a] = x;
             }
@@ -90,3 +102,42 @@ pub fn invert_image(code: u8) -> u8 {
 
 /// Image code meaning "no shift".
 pub const NO_SHIFT: u8 = 13;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_takes_one_step_however_far_a_particle_went() {
+        let d = Domain {
+            lo: [0.0, -0.1, 0.0],
+            hi: [1.0, 0.1, 1.0],
+            periodic: [true, true, false],
+        };
+        let wrapped = |x: f64, y: f64| {
+            let mut p = Vec3::new(x, y, 5.0);
+            d.wrap(&mut p);
+            p
+        };
+        // One box length out: one addition, as always (these bits are in every result).
+        assert_eq!(wrapped(-0.25, 0.15).x, -0.25 + 1.0);
+        assert_eq!(wrapped(-0.25, 0.15).y, 0.15 - 0.2);
+        assert_eq!(wrapped(0.5, 0.0), Vec3::new(0.5, 0.0, 5.0), "inside stays");
+        assert_eq!(
+            wrapped(1.0, -0.1).x,
+            0.0,
+            "the upper face belongs to the next box"
+        );
+        // A blow-up: far out is wrapped in one step (a loop of additions would take 10^12
+        // turns here), an infinite coordinate becomes NaN for the neighbour build to report.
+        let far = wrapped(1e12 + 0.25, -3e9);
+        assert!(
+            (0.0..1.0).contains(&far.x) && (-0.1..0.1).contains(&far.y),
+            "{far:?}"
+        );
+        assert!((far.x - 0.25).abs() < 1e-3, "{far:?}");
+        assert!(wrapped(f64::INFINITY, 0.0).x.is_nan());
+        assert!(wrapped(0.5, f64::NEG_INFINITY).y.is_nan());
+        assert_eq!(wrapped(0.5, 0.0).z, 5.0, "open axes untouched");
+    }
+}

@@ -661,3 +661,22 @@ fn shrinking_grains_inside_their_old_spheres_puts_no_energy_in() {
         );
     }
 }
+
+#[test]
+fn a_grain_flung_far_along_a_periodic_axis_is_wrapped_at_once() {
+    // A blown-up grain 10^12 m out along a periodic axis: wrapping it back by adding box
+    // lengths took 10^12 turns (the run hung); now it is back in the box at the next build,
+    // and a grain at infinity stops the run with an error.
+    let mut sim = falling_cloud();
+    sim.run(5).unwrap();
+    let id = sim.particles.id[17];
+    sim.particles.pos[17].x = 1e12;
+    sim.particles.pos[17].z = 0.35;
+    sim.run(5).unwrap();
+    let k = sim.particles.id.iter().position(|&i| i == id).unwrap();
+    let x = sim.particles.pos[k].x;
+    assert!((0.0..100.0 * 2.3 * 0.004).contains(&x), "x = {x}");
+    sim.particles.vel[k] = Vec3::new(f64::NEG_INFINITY, 0.0, 0.0);
+    let err = sim.run(5).expect_err("the run must stop");
+    assert!(err.to_string().contains("non-finite position"), "{err}");
+}

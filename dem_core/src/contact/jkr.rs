@@ -251,6 +251,43 @@ mod tests {
     }
 
     #[test]
+    fn solver_stops_at_the_root_to_rounding() {
+        // The root by bisection to the last bit, against the solver from cold and warm starts.
+        let bisect = |dh: f64| {
+            let (mut lo, mut hi) = (X_MIN, 1.0 + (1.0 + dh.max(0.0)).sqrt());
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if mid <= lo || mid >= hi {
+                    break;
+                }
+                if mid * mid - 2.0 * mid.sqrt() - dh > 0.0 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            0.5 * (lo + hi)
+        };
+        // In units of how well f64 defines the root: the rounding of g over |g'|, and x's own.
+        let mut worst = 0.0f64;
+        for k in 0..2000 {
+            let dh = DH_CUT + (k as f64 / 40.0).powi(3);
+            let root = bisect(dh);
+            let defined = f64::EPSILON
+                * ((root * root + 2.0 * root.sqrt() + dh.abs()) / (2.0 * root - 1.0 / root.sqrt())
+                    + root);
+            for guess in [0.0, root * (1.0 - 1e-3), root * (1.0 + 1e-6), root * 1.05] {
+                let x = solve_stable(dh, guess);
+                worst = worst.max((x - root).abs() / defined);
+            }
+        }
+        assert!(
+            worst <= 3.0,
+            "{worst} times the root's rounding away from it"
+        );
+    }
+
+    #[test]
     fn solver_converges_near_the_end_of_the_branch_and_far_out() {
         for dh in [DH_MIN + 1e-14, DH_CUT, -0.5, 0.0, 1.0, 1e3, 1e12] {
             let x = solve_stable(dh, 0.0);
