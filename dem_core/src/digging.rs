@@ -466,38 +466,45 @@ pub struct FreshSoil {
 impl FreshSoil {
     /// Generates the tile of a spec (layered rain, compaction, settling).
     pub fn generate(spec: &DiggingSpec) -> Result<Self, DiggingError> {
+        let (bin, law, table) = Self::bin_spec(spec)?;
+        let bin = crate::simulation::on_pool(|| bin.generate(law, &table))?;
+        let mut tile = Self::from_bin(&bin);
+        if let Some(f) = spec.dimer_fraction.filter(|f| *f > 0.0) {
+            tile.glue_dimers(f, spec.seed);
+        }
+        Ok(tile)
+    }
+
+    /// The soil bin that [`FreshSoil::generate`] settles for a spec (before any dimers are
+    /// glued), with its contact law and materials.
+    pub fn bin_spec(
+        spec: &DiggingSpec,
+    ) -> Result<(SoilBinSpec, ContactLaw, MaterialTable), DiggingError> {
         spec.validate()?;
         let (set, law) = spec.materials()?;
         let table = set.table()?;
         let soil = table.id("soil").ok_or_else(|| {
             DiggingError::Invalid(format!("soil '{}' has no 'soil' material", spec.soil))
         })?;
-        let bin = || {
-            SoilBinSpec {
-                length: spec.tile_length,
-                width: spec.strip_width(),
-                layers: vec![Layer {
-                    material: soil,
-                    thickness: spec.bed_depth,
-                }],
-                base_radius: spec.base_radius,
-                scale: spec.radius_scale,
-                target_bulk_density: spec.bulk_density,
-                periodic: [true, true],
-                seed: spec.seed,
-                rest_tolerance: 1e-3,
-                max_settle_s: spec.max_settle_s,
-                crop: None,
-                // The clay twin is calibrated on tiles packed by the full-friction loop.
-                compaction: crate::soil_bin::Compaction::FullFriction,
-            }
-            .generate(law, &table)
+        let bin = SoilBinSpec {
+            length: spec.tile_length,
+            width: spec.strip_width(),
+            layers: vec![Layer {
+                material: soil,
+                thickness: spec.bed_depth,
+            }],
+            base_radius: spec.base_radius,
+            scale: spec.radius_scale,
+            target_bulk_density: spec.bulk_density,
+            periodic: [true, true],
+            seed: spec.seed,
+            rest_tolerance: 1e-3,
+            max_settle_s: spec.max_settle_s,
+            crop: None,
+            // The clay twin is calibrated on tiles packed by the full-friction loop.
+            compaction: crate::soil_bin::Compaction::FullFriction,
         };
-        let mut tile = Self::from_bin(&crate::simulation::on_pool(bin)?);
-        if let Some(f) = spec.dimer_fraction.filter(|f| *f > 0.0) {
-            tile.glue_dimers(f, spec.seed);
-        }
-        Ok(tile)
+        Ok((bin, law, table))
     }
 
     /// Glues touching grains pairwise (in a seeded random order, each to its closest free
@@ -593,6 +600,7 @@ impl FreshSoil {
                 })
                 .collect(),
             bonds: self.bonds.clone(),
+            lid_load_at_release_n: 0.0,
         }
         .to_text()
     }

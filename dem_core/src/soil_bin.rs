@@ -204,6 +204,9 @@ pub struct SoilBin {
     pub particles: Vec<ParticleInit>,
     /// Bonded particle pairs (by id): the plants.
     pub bonds: Vec<(u64, u64)>,
+    /// Largest load (N) the compaction lid still carried when it was taken away: 0 when
+    /// every press let go of the bed first (and for bins read from a file).
+    pub lid_load_at_release_n: f64,
 }
 
 /// Errors generating or reading bins.
@@ -373,6 +376,7 @@ impl SoilBinSpec {
             sim = Some(s);
         }
         let mut s = sim.expect("at least one layer");
+        let mut lid_load: f64 = 0.0;
         if let Some(target) = self.target_bulk_density {
             // No overshoot at first: at press friction the grains stay about where the lid
             // leaves them. If the bed still springs back, the overshoot grows by each
@@ -442,6 +446,17 @@ impl SoilBinSpec {
                     })),
                 );
                 s.run((0.05 / s.dt()).ceil() as u64)?;
+                // The bed springs back as the lid lifts. Parked while still pressed, the lid
+                // would hand that energy to the top grains at once (the sandy loam's lid still
+                // carried 3-17x the bed's weight after 0.05 s; top grains flew off at 4 m/s and
+                // one tile blew up): it lifts on until the bed lets go, 0.5 s at most.
+                let chunk = (0.005 / s.dt()).ceil() as u64;
+                let mut lifted = 0.0;
+                while s.wall_load(lid).force != Vec3::zeros() && lifted < 0.5 {
+                    s.run(chunk)?;
+                    lifted += chunk as f64 * s.dt();
+                }
+                lid_load = lid_load.max(s.wall_load(lid).force.norm());
                 let t = s.time();
                 s.set_wall_kinematics(
                     lid,
@@ -483,6 +498,7 @@ impl SoilBinSpec {
             bulk_density: bulk,
             particles: snapshot(&s),
             bonds,
+            lid_load_at_release_n: lid_load,
         })
     }
 
@@ -709,6 +725,7 @@ impl SoilBin {
             bulk_density: num("bulk_density")?,
             particles,
             bonds,
+            lid_load_at_release_n: 0.0,
         })
     }
 }

@@ -410,3 +410,21 @@ fn plants_in_a_soil_of_dimers_take_out_whole_dimers() {
     assert!(strip.plants_placed() > placed, "no plant placed in 0.4 s");
     assert!(strip.simulation().bond_counts().0 > 0);
 }
+
+#[test]
+fn the_compaction_lid_lets_go_of_the_sandy_loam_before_it_is_taken_away() {
+    // The twin's sandy-loam tile springs back under the lid: after the old fixed 0.05 s lift
+    // the lid still carried 600-2 900 N (3-17x the tile's weight), and parking it then flung
+    // the top grains at 4 m/s (seed 16 blew up). The lid now lifts until the bed lets go.
+    let spec = DiggingSpec {
+        seed: 16,
+        ..Preset::Twin.digging_spec("sandy-loam", ShovelSpec::fork())
+    };
+    let (bin, law, table) = FreshSoil::bin_spec(&spec).unwrap();
+    let bin = bin.generate(law, &table).unwrap();
+    assert_eq!(
+        bin.lid_load_at_release_n, 0.0,
+        "lid taken away while pressed"
+    );
+    assert!(bin.bulk_density > 1350.0, "{} kg/m³", bin.bulk_density);
+}

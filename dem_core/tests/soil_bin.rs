@@ -200,6 +200,12 @@ fn pressing_the_sandy_loam_at_lowered_friction_reaches_its_target() {
         "at press friction 0.2: {} kg/m³",
         bin.bulk_density
     );
+    // Every press let go of the bed before the lid was taken away (a lid parked while
+    // pressed flung the top grains).
+    assert_eq!(
+        bin.lid_load_at_release_n, 0.0,
+        "lid taken away while pressed"
+    );
     let err = spec(0.0)
         .generate(set.contact, &table)
         .unwrap_err()
