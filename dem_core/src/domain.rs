@@ -46,13 +46,15 @@ impl Domain {
                 } else if x >= hi {
                     x -= l;
                 }
-                if !(x >= lo && x < hi) && x.is_finite() {
-                    x = lo + (x - lo).rem_euclid(l);
-                    if x >= hi {
-                        x = lo;
-                    }
-                } else if !x.is_finite() {
-                    x = f64::NAN;
+                if !(lo..hi).contains(&x) {
+                    let w = lo + (x - lo).rem_euclid(l);
+                    x = if !x.is_finite() {
+                        f64::NAN
+                    } else if w < hi {
+                        w
+                    } else {
+                        lo
+                    };
                 }
                 p[a] = x;
             }
