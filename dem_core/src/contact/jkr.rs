@@ -204,14 +204,20 @@ impl JkrCohesion {
 /// upper bracket end), falling back to bisection whenever a step would leave the bracket.
 #[inline(always)]
 fn solve_stable(dh: f64, guess: f64) -> f64 {
+    solve_stable_counted(dh, guess).0
+}
+
+/// [`solve_stable`] with the number of Newton or bisection steps it took.
+#[inline(always)]
+fn solve_stable_counted(dh: f64, guess: f64) -> (f64, u32) {
     if dh <= DH_MIN {
-        return X_MIN;
+        return (X_MIN, 0);
     }
     let mut lo = X_MIN;
     // For x ≥ 1, x² − 2√x ≥ x² − 2x, so this end has g ≥ 0.
     let mut hi = 1.0 + (1.0 + dh.max(0.0)).sqrt();
     let mut x = if guess > lo && guess < hi { guess } else { hi };
-    for _ in 0..100 {
+    for n in 0..100 {
         let sx = x.sqrt();
         let g = x * x - 2.0 * sx - dh;
         if g > 0.0 {
@@ -219,19 +225,29 @@ fn solve_stable(dh: f64, guess: f64) -> f64 {
         } else if g < 0.0 {
             lo = x;
         } else {
-            return x;
+            return (x, n);
         }
         let dg = 2.0 * x - 1.0 / sx;
-        let mut next = x - g / dg;
+        let step = g / dg;
+        let mut next = x - step;
+        // Newton's next error is about g''/(2 g') step²: once that is below the rounding of
+        // x, this step has reached the root and another would only confirm it (so a warm
+        // start, the common case, takes one step). At the root itself the step is rounding
+        // noise and may land on a bracket end: that is the root too, not a reason to bisect.
+        let reached = (2.0 + 0.5 / (x * sx)) * step * step <= f64::EPSILON * dg * next
+            || step.abs() <= 4.0 * f64::EPSILON * x;
+        if reached && next >= lo && next <= hi {
+            return (next, n + 1);
+        }
         if !(next > lo && next < hi) {
             next = 0.5 * (lo + hi);
-        }
-        if (next - x).abs() <= 4.0 * f64::EPSILON * x {
-            return next;
+            if (next - x).abs() <= 4.0 * f64::EPSILON * x {
+                return (next, n + 1);
+            }
         }
         x = next;
     }
-    x
+    (x, 100)
 }
 
 #[cfg(test)]
@@ -285,6 +301,35 @@ mod tests {
             worst <= 3.0,
             "{worst} times the root's rounding away from it"
         );
+    }
+
+    #[test]
+    fn a_warm_start_near_the_root_takes_one_newton_step() {
+        // The pair kernel warm-starts from the last step's contact radius, which in a slowly
+        // moving bed is close to the new root: one step from 1e-9 off, where the old stop rule
+        // (the step itself below rounding) took a second to confirm it. From further off, a
+        // final step of rounding noise could land on the bracket end and restart a bisection
+        // from x_m (30 steps at δ̂ = −0.99 from 1e-4 off).
+        let mut cold = 0;
+        for k in 0..2000 {
+            let dh = DH_CUT + 0.05 + (k as f64 / 40.0).powi(3);
+            let (root, n) = solve_stable_counted(dh, 0.0);
+            cold = cold.max(n);
+            for (rel, most) in [
+                (-1e-9, 1),
+                (1e-9, 1),
+                (-1e-4, 3),
+                (1e-4, 3),
+                (-1e-2, 4),
+                (1e-2, 4),
+            ] {
+                let (x, n) = solve_stable_counted(dh, root * (1.0 + rel));
+                assert!(n <= most, "δ̂ = {dh}, guess {rel:e} off: {n} steps");
+                assert!((x - root).abs() <= 4.0 * f64::EPSILON * root, "δ̂ = {dh}");
+            }
+        }
+        // The count is real: a cold start from the bracket end takes several steps.
+        assert!(cold > 3, "cold starts took at most {cold} steps");
     }
 
     #[test]
