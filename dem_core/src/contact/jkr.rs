@@ -74,10 +74,19 @@ impl JkrCohesion {
         self.radius_from(delta, r_eff, p, 0.0)
     }
 
+    /// The stable-branch radius from a guess (0: none): from a warm start, Newton in the
+    /// radius itself ([`radius_near`]), which needs no cube root; else, or where that declines,
+    /// the bracketed scaled solver.
     #[inline(always)]
     fn radius_from(&self, delta: f64, r_eff: f64, p: &PairParams, guess: f64) -> f64 {
-        if self.gamma(p) <= 0.0 {
+        let g = self.gamma(p);
+        if g <= 0.0 {
             return (r_eff * delta.max(0.0)).sqrt();
+        }
+        if guess > 0.0 {
+            if let Some(a) = radius_near(delta, r_eff, PI * g / p.youngs_eff, guess) {
+                return a;
+            }
         }
         let u = self.scale(r_eff, p);
         u * solve_stable(delta * r_eff / (u * u), guess / u)
@@ -117,7 +126,13 @@ impl JkrCohesion {
     /// Active while overlapping, and after a first touch (history steps > 0) down to δ_c.
     #[inline(always)]
     pub fn is_active(&self, overlap: f64, h: &ContactHistory, p: &PairParams, r_eff: f64) -> bool {
-        overlap > 0.0 || (h.steps > 0 && overlap > self.cutoff_overlap(r_eff, p))
+        // δ > δ̂_c u²/R* with u³ = π γ R*²/E*, compared in cubes (no cube root per pair):
+        // (−δ R*/|δ̂_c|)³ < u⁶.
+        overlap > 0.0 || {
+            let u3 = PI * self.gamma(p) * r_eff * r_eff / p.youngs_eff;
+            let t = overlap * r_eff / DH_CUT;
+            h.steps > 0 && t * t * t < u3 * u3
+        }
     }
 
     /// |δ_c| (m) for effective radius `r_eff` (grows like R*^{1/3}).
@@ -198,6 +213,41 @@ impl JkrCohesion {
         }
         Ok(())
     }
+}
+
+/// Contact radius a on the stable branch where a²/R − 2√(c a) = δ (c = π γ/E*), by Newton
+/// in a from `a0` (the last step's radius) with [`solve_stable`]'s stop rule. Past the end of
+/// the branch x_m the curve is convex and increasing, so from any start there Newton lands
+/// above the root and descends to it; near x_m (g' → 0) or past the branch's end (no root)
+/// it returns `None`. The cube root of the scale u³ = c R² is never taken.
+#[inline(always)]
+fn radius_near(delta: f64, r: f64, c: f64, a0: f64) -> Option<f64> {
+    let u3 = c * r * r;
+    // δ R/u² ≤ δ̂_min, in cubes.
+    let t = delta * r / DH_MIN;
+    if delta < 0.0 && t * t * t >= u3 * u3 {
+        return None;
+    }
+    let sc = c.sqrt();
+    let mut a = a0;
+    for _ in 0..8 {
+        // 4 a³ = u³ at x_m; stay clear of it (x > 0.67).
+        if 4.0 * a * a * a <= 1.2 * u3 {
+            return None;
+        }
+        let sa = a.sqrt();
+        let g = a * a / r - 2.0 * sc * sa - delta;
+        let dg = 2.0 * a / r - sc / sa;
+        let step = g / dg;
+        let next = a - step;
+        if (2.0 / r + 0.5 * sc / (a * sa)) * step * step <= f64::EPSILON * dg * next
+            || step.abs() <= 4.0 * f64::EPSILON * a
+        {
+            return Some(next);
+        }
+        a = next;
+    }
+    None
 }
 
 /// Root x ≥ x_m of x² − 2√x = `dh` (clamped to x_m below δ̂_min): Newton from `guess` (or the
@@ -330,6 +380,80 @@ mod tests {
         }
         // The count is real: a cold start from the bracket end takes several steps.
         assert!(cold > 3, "cold starts took at most {cold} steps");
+    }
+
+    #[test]
+    fn the_warm_radius_solver_agrees_with_the_scaled_one_or_declines() {
+        // Sandy loam's γ and E* on 10-30 mm grains; overlaps over the active range.
+        let (gamma, e) = (10.0, 3.7e7);
+        let c = PI * gamma / e;
+        let (mut warm, mut declined) = (0, 0);
+        for r in [0.005, 0.01, 0.02] {
+            let u = (c * r * r).cbrt();
+            for k in 0..3000 {
+                let dh = DH_MIN + 1e-9 + (k as f64 / 60.0).powi(3);
+                let delta = dh * u * u / r;
+                let x = solve_stable(dh, 0.0);
+                let root = u * x;
+                // How well f64 defines the root (see `solver_stops_at_the_root_to_rounding`).
+                let defined = u
+                    * f64::EPSILON
+                    * ((x * x + 2.0 * x.sqrt() + dh.abs()) / (2.0 * x - 1.0 / x.sqrt()) + x);
+                for rel in [-1e-2, -1e-6, 1e-9, 1e-4, 0.3] {
+                    match radius_near(delta, r, c, root * (1.0 + rel)) {
+                        Some(a) => {
+                            warm += 1;
+                            assert!(
+                                (a - root).abs() <= 4.0 * defined,
+                                "R* {r}, δ̂ {dh}, start {rel:e} off: {a} against {root}"
+                            );
+                        }
+                        None => {
+                            declined += 1;
+                            // Only near the end of the branch (x < 0.7) or from far below it.
+                            assert!(root / u < 0.7 || root * (1.0 + rel) / u < 0.7, "δ̂ {dh}");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(warm > 40 * declined, "{warm} warm, {declined} declined");
+        // Past the end of the branch there is no root to find.
+        let r = 0.01;
+        let u = (c * r * r).cbrt();
+        assert_eq!(radius_near((DH_MIN - 1e-6) * u * u / r, r, c, u), None);
+    }
+
+    #[test]
+    fn is_active_in_cubes_matches_the_cut_off_overlap() {
+        let law = JkrCohesion {
+            surface_energy: 10.0,
+            friction_load: JkrFrictionLoad::Repulsive,
+        };
+        let p = PairParams {
+            youngs_eff: 3.7e7,
+            shear_eff: 1.4e7,
+            restitution: 0.6,
+            beta: -0.16,
+            friction: 0.45,
+            rolling_friction: 0.18,
+            yield_strength: 0.0,
+            cohesion_scale: 1.0,
+        };
+        let h = ContactHistory {
+            steps: 3,
+            ..ContactHistory::default()
+        };
+        for r in [0.004, 0.01, 0.03] {
+            let cut = law.cutoff_overlap(r, &p);
+            assert!(law.is_active(cut * (1.0 - 1e-12), &h, &p, r));
+            assert!(!law.is_active(cut * (1.0 + 1e-12), &h, &p, r));
+            let fresh = ContactHistory::default();
+            assert!(
+                !law.is_active(cut * 0.5, &fresh, &p, r),
+                "a new pair needs to touch"
+            );
+        }
     }
 
     #[test]
