@@ -66,7 +66,13 @@ impl JkrCohesion {
     /// Length scale u = (π γ R*²/E*)^{1/3} of the contact radius (0 without adhesion).
     #[inline(always)]
     fn scale(&self, r_eff: f64, p: &PairParams) -> f64 {
-        (PI * self.gamma(p) * r_eff * r_eff / p.youngs_eff).cbrt()
+        self.scale_cubed(r_eff, p).cbrt()
+    }
+
+    /// u³ = π γ R*²/E*: what the per-step paths use, so they take no cube root.
+    #[inline(always)]
+    fn scale_cubed(&self, r_eff: f64, p: &PairParams) -> f64 {
+        PI * self.gamma(p) * r_eff * r_eff / p.youngs_eff
     }
 
     /// Contact radius a (m) on the stable branch at overlap `delta` (≥ the cut-off).
@@ -129,7 +135,7 @@ impl JkrCohesion {
         // δ > δ̂_c u²/R* with u³ = π γ R*²/E*, compared in cubes (no cube root per pair):
         // (−δ R*/|δ̂_c|)³ < u⁶.
         overlap > 0.0 || {
-            let u3 = PI * self.gamma(p) * r_eff * r_eff / p.youngs_eff;
+            let u3 = self.scale_cubed(r_eff, p);
             let t = overlap * r_eff / DH_CUT;
             h.steps > 0 && t * t * t < u3 * u3
         }
@@ -216,10 +222,10 @@ impl JkrCohesion {
 }
 
 /// Contact radius a on the stable branch where a²/R − 2√(c a) = δ (c = π γ/E*), by Newton
-/// in a from `a0` (the last step's radius) with [`solve_stable`]'s stop rule. Past the end of
-/// the branch x_m the curve is convex and increasing, so from any start there Newton lands
-/// above the root and descends to it; near x_m (g' → 0) or past the branch's end (no root)
-/// it returns `None`. The cube root of the scale u³ = c R² is never taken.
+/// in a from `a0` (the last step's radius) with [`solve_stable`]'s stop rule. On the stable
+/// branch (x > x_m) the curve is convex and increasing, so from any start there Newton lands
+/// above the root and descends to it; near x_m (g' → 0), or for an overlap below the
+/// branch's minimum (no root), it returns `None`. The cube root of u³ = c R² is never taken.
 #[inline(always)]
 fn radius_near(delta: f64, r: f64, c: f64, a0: f64) -> Option<f64> {
     let u3 = c * r * r;
@@ -240,14 +246,21 @@ fn radius_near(delta: f64, r: f64, c: f64, a0: f64) -> Option<f64> {
         let dg = 2.0 * a / r - sc / sa;
         let step = g / dg;
         let next = a - step;
-        if (2.0 / r + 0.5 * sc / (a * sa)) * step * step <= f64::EPSILON * dg * next
-            || step.abs() <= 4.0 * f64::EPSILON * a
-        {
+        if newton_reached(2.0 / r + 0.5 * sc / (a * sa), dg, step, a) {
             return Some(next);
         }
         a = next;
     }
     None
+}
+
+/// Whether the Newton step `step` from `x` (g' = `dg`, g'' = `curvature`) reaches the root:
+/// Newton's next error is about g''/(2 g') step², and once that is below the rounding of x
+/// another step would only confirm it (so a warm start, the common case, takes one step).
+#[inline(always)]
+fn newton_reached(curvature: f64, dg: f64, step: f64, x: f64) -> bool {
+    curvature * step * step <= f64::EPSILON * dg * (x - step)
+        || step.abs() <= 4.0 * f64::EPSILON * x
 }
 
 /// Root x ≥ x_m of x² − 2√x = `dh` (clamped to x_m below δ̂_min): Newton from `guess` (or the
@@ -280,13 +293,9 @@ fn solve_stable_counted(dh: f64, guess: f64) -> (f64, u32) {
         let dg = 2.0 * x - 1.0 / sx;
         let step = g / dg;
         let mut next = x - step;
-        // Newton's next error is about g''/(2 g') step²: once that is below the rounding of
-        // x, this step has reached the root and another would only confirm it (so a warm
-        // start, the common case, takes one step). At the root itself the step is rounding
-        // noise and may land on a bracket end: that is the root too, not a reason to bisect.
-        let reached = (2.0 + 0.5 / (x * sx)) * step * step <= f64::EPSILON * dg * next
-            || step.abs() <= 4.0 * f64::EPSILON * x;
-        if reached && next >= lo && next <= hi {
+        // At the root itself the step is rounding noise and may land on a bracket end: that
+        // is the root too, not a reason to bisect.
+        if newton_reached(2.0 + 0.5 / (x * sx), dg, step, x) && next >= lo && next <= hi {
             return (next, n + 1);
         }
         if !(next > lo && next < hi) {
