@@ -346,6 +346,12 @@ impl DiggingSpec {
             }
         };
         pos("base_radius", self.base_radius)?;
+        let [lo, hi] = self.radius_scale;
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
+            return Err(DiggingError::Invalid(format!(
+                "radius_scale = [{lo}, {hi}] must be two multiples of the base radius with 0 < low <= high, e.g. [0.8, 1.2]"
+            )));
+        }
         pos("bed_depth", self.bed_depth)?;
         pos("tile_length", self.tile_length)?;
         pos("ahead", self.ahead)?;

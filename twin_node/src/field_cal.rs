@@ -176,6 +176,8 @@ fn plant(preset: &str, shape: Shape, a: f64, s: f64) -> PlantArgs {
                 .unwrap_or(dem_core::digging::DiggingSpec::default().tile_length),
         ),
         crop: false,
+        base_radius: None,
+        radius_spread: None,
         effects: None,
     }
 }

@@ -60,6 +60,14 @@ pub struct PlantArgs {
     /// TOML file with unmodelled effects to switch on (`[friction_reduction]`, ...).
     #[arg(long)]
     pub effects: Option<PathBuf>,
+    /// Base grain radius, m (default: the preset's, 0.02 twin, 0.01 reference). The contact
+    /// law coarse-grains to it from the 10 mm calibration radius; for grain-size studies.
+    #[arg(long)]
+    pub base_radius: Option<f64>,
+    /// Grain radii as LOW:HIGH multiples of the base radius, drawn uniformly (default: the
+    /// preset's, 0.8:1.2 twin, 0.5:1.5 reference).
+    #[arg(long)]
+    pub radius_spread: Option<String>,
 }
 
 /// Calibrated vibration amplitude at the cutting edge, m (`docs/calibration/clay.md`: fitted
@@ -116,6 +124,17 @@ impl PlantArgs {
         if let Some(l) = self.tile_length {
             digging.tile_length = l;
         }
+        if let Some(r) = self.base_radius {
+            if !(r.is_finite() && (0.002..=0.05).contains(&r)) {
+                anyhow::bail!(
+                    "--base-radius {r} m is out of range: 0.002 to 0.05 m (the twin's is 0.02)"
+                );
+            }
+            digging.base_radius = r;
+        }
+        if let Some(text) = &self.radius_spread {
+            digging.radius_scale = parse_spread(text)?;
+        }
         let a = self.amplitude.unwrap_or(CALIBRATED_AMPLITUDE_M);
         if !(a.is_finite() && (0.0..=0.03).contains(&a)) {
             anyhow::bail!("amplitude {a} m is out of range: 0 to 0.03 m");
@@ -147,6 +166,23 @@ impl PlantArgs {
     }
 }
 
+/// Parses `--radius-spread LOW:HIGH`: multiples of the base radius, 0 < LOW ≤ HIGH ≤ 3.
+fn parse_spread(text: &str) -> Result<[f64; 2]> {
+    let bad = || {
+        anyhow::anyhow!(
+            "--radius-spread '{text}': give LOW:HIGH multiples of the base radius with \
+             0 < LOW <= HIGH <= 3, e.g. 0.8:1.2"
+        )
+    };
+    let (lo, hi) = text.split_once(':').ok_or_else(bad)?;
+    let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
+    let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
+    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi && hi <= 3.0) {
+        return Err(bad());
+    }
+    Ok([lo, hi])
+}
+
 /// Generates the fresh-soil tile of a configuration.
 pub fn build_tile(cfg: &PlantConfig) -> Result<FreshSoil> {
     let t0 = std::time::Instant::now();
@@ -164,4 +200,72 @@ pub fn build_tile(cfg: &PlantConfig) -> Result<FreshSoil> {
 pub fn build_plant(cfg: PlantConfig) -> Result<Plant> {
     let tile = build_tile(&cfg)?;
     Ok(Plant::new(cfg, tile)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+    use dem_core::contact::CohesionModel;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        plant: PlantArgs,
+    }
+
+    fn config(args: &[&str]) -> Result<PlantConfig> {
+        let cli = Cli::try_parse_from(std::iter::once("twin").chain(args.iter().copied()))?;
+        let sp = Setpoints {
+            frequency_hz: 10.0,
+            speed_kmh: 2.0,
+        };
+        cli.plant.config(sp, PlcConfig::default())
+    }
+
+    #[test]
+    fn grain_size_flags_replace_the_presets_grains_and_coarse_grain_the_law_to_them() {
+        let twin = config(&[]).unwrap().digging;
+        assert_eq!((twin.base_radius, twin.radius_scale), (0.02, [0.8, 1.2]));
+        let fine = config(&["--base-radius", "0.014", "--radius-spread", "0.5:1.5"])
+            .unwrap()
+            .digging;
+        assert_eq!((fine.base_radius, fine.radius_scale), (0.014, [0.5, 1.5]));
+        // The coarse-graining factor follows the grains: the sandy loam's JKR surface energy
+        // scales with base / 10 mm (the clay's linear cohesion keeps its stress unscaled).
+        let sandy = |r: &str| {
+            let d = config(&["--soil", "sandy-loam", "--base-radius", r])
+                .unwrap()
+                .digging;
+            let (set, law) = d.materials().unwrap();
+            match (law.cohesion, set.contact.cohesion) {
+                (CohesionModel::Jkr(scaled), CohesionModel::Jkr(study)) => {
+                    scaled.surface_energy / study.surface_energy
+                }
+                other => panic!("sandy loam without JKR: {other:?}"),
+            }
+        };
+        assert_eq!(
+            sandy("0.01"),
+            1.0,
+            "at the 10 mm calibration radius nothing is scaled"
+        );
+        assert!((sandy("0.014") - 1.4).abs() < 1e-12);
+        assert!((sandy("0.025") - 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_grain_sizes_are_refused_naming_the_flag() {
+        for (args, flag) in [
+            (&["--base-radius", "0.2"][..], "--base-radius"),
+            (&["--base-radius", "NaN"][..], "--base-radius"),
+            (&["--radius-spread", "1.2:0.8"][..], "--radius-spread"),
+            (&["--radius-spread", "0:1"][..], "--radius-spread"),
+            (&["--radius-spread", "0.8"][..], "--radius-spread"),
+            (&["--radius-spread", "a:b"][..], "--radius-spread"),
+        ] {
+            let e = config(args).unwrap_err().to_string();
+            assert!(e.contains(flag), "{args:?}: {e}");
+        }
+    }
 }

@@ -138,6 +138,8 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
         tile_length: None,
         strip_width: None,
         crop: false,
+        base_radius: None,
+        radius_spread: None,
         effects: None,
     };
     let current_shape = super::cache::soil_shape(
