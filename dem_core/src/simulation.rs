@@ -23,7 +23,7 @@
 //! On x86-64 CPUs with AVX2 the pair and sum passes run a copy compiled for AVX2: the same
 //! operations in VEX form (no fused multiply-adds), so the same bits on any x86-64 CPU.
 //! [`Simulation::run_with`] (and `run`) take a one-pass step (without bonds, on one thread
-//! or with at least 40,000 particles per thread; smaller beds fit in cache and share work
+//! or with at least 20,000 particles per thread; smaller beds fit in cache and share work
 //! better in the two-pass form): the wall
 //! contacts, then blocks of particles in parallel, each swept chunk by chunk: the chunk's
 //! pair forces, then the sums, closing half kick, and the next step's opening half kick and
@@ -940,7 +940,7 @@ impl Simulation {
 
     /// Which step `run` and `run_with` take between their first and last step: `Some(true)`
     /// the one-pass step always (without bonds), `Some(false)` never, `None` by size (the
-    /// default: one thread, or at least 40,000 particles per thread). Results are the same
+    /// default: one thread, or at least 20,000 particles per thread). Results are the same
     /// bits either way; this is for tests and benchmarks.
     pub fn set_one_pass(&mut self, one_pass: Option<bool>) {
         self.one_pass = one_pass;
@@ -2438,9 +2438,12 @@ fn pair_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
 
 /// Particles per thread from which `run` takes the one-pass step on several threads: below,
 /// the bed fits in cache and the two-pass step's finer work sharing wins (case A, 2
-/// threads: 20,000 particles 75-81 ns per particle-step two-pass against 106-114 one-pass;
-/// 160,000 particles 131 against 105). On one thread the one-pass step is never slower.
-const SWEEP_MIN_PER_THREAD: usize = 40_000;
+/// threads, quiet machine: 20,000 particles 75-81 ns per particle-step two-pass against
+/// 106-114 one-pass; 160,000 particles 131 against 105). The 40,000 bed no longer fits:
+/// two-pass 200 and 211 ns against one-pass 173 and 199 (medians of interleaved rounds in
+/// two runs of `examples/step_paths.rs`, loaded machine). On one thread the one-pass step is
+/// never slower.
+const SWEEP_MIN_PER_THREAD: usize = 20_000;
 
 /// Particles per block of the one-pass step, about: enough that the particles deferred to
 /// after all blocks (those with a pair owned by an earlier block, about one slab of cells)
