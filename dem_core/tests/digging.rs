@@ -431,7 +431,12 @@ fn the_compaction_lid_lets_go_of_the_sandy_loam_before_it_is_taken_away() {
 
 #[test]
 fn a_radius_spread_that_is_not_low_to_high_is_refused_by_name() {
-    for bad in [[1.2, 0.8], [0.0, 1.0], [f64::NAN, 1.0], [0.8, f64::INFINITY]] {
+    for bad in [
+        [1.2, 0.8],
+        [0.0, 1.0],
+        [f64::NAN, 1.0],
+        [0.8, f64::INFINITY],
+    ] {
         let spec = DiggingSpec {
             radius_scale: bad,
             ..DiggingSpec::default()
