@@ -315,3 +315,16 @@ fn bad_field_input_fails_cleanly() {
     assert!(!ok && err.contains("frequency, speed or both"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_sweep_refuses_grain_flags_and_writes_no_cache() {
+    let dir = std::env::temp_dir().join(format!("gap-grains-{}", std::process::id()));
+    for flag in [["--base-radius", "0.014"], ["--radius-spread", "0.5:1.5"]] {
+        let mut args = vec!["gap", "sweep", "--dry-run", "--out", dir.to_str().unwrap()];
+        args.extend(flag);
+        let (ok, _, err) = twin(&args);
+        assert!(!ok, "{flag:?} accepted");
+        assert!(err.contains(flag[0]), "{flag:?}: {err}");
+        assert!(!dir.exists(), "{flag:?} wrote {}", dir.display());
+    }
+}

@@ -128,6 +128,15 @@ struct SetPlan {
 }
 
 fn sweep(a: SweepArgs) -> Result<()> {
+    // Each set fixes its own grains (the truth set is coarser on purpose), and the cache
+    // records only the base radius: a grain flag would be overridden or leave the cache
+    // describing other grains than it holds.
+    if a.plant.base_radius.is_some() || a.plant.radius_spread.is_some() {
+        anyhow::bail!(
+            "twin gap sweep sets the grains of its twin and truth sets itself: drop \
+             --base-radius and --radius-spread (they are for twin run and twin predict)"
+        );
+    }
     // Standstill and tow rows need no DEM run: the shovel is lifted.
     let pts: Vec<(f64, f64)> = field::read_field(&a.field)?
         .iter()
