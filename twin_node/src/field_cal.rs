@@ -64,6 +64,11 @@ pub struct FieldCalArgs {
     pub tile_length: Option<f64>,
 }
 
+/// Travel averaged over per calibration run, m. Shorter than `twin predict`'s default 0.8 m,
+/// so below about 1.4 km/h (where the 2 s minimum window no longer binds) a plain `twin
+/// predict` does not reproduce the cached runs; `--window 0.6` does.
+pub const CALIBRATION_WINDOW_M: f64 = 0.6;
+
 /// The soil's particle shape and tile: what the design holds fixed besides the preset.
 #[derive(Clone, Copy, Debug, Default)]
 struct Shape {
@@ -201,7 +206,7 @@ fn run_cached(
         }
     }
     tracing::info!("DEM run A = {a} m, s = {s}, {f} Hz, {v} km/h");
-    let p = predict(&plant(preset, shape, a, s), f, v, 1, 0.6)?;
+    let p = predict(&plant(preset, shape, a, s), f, v, 1, CALIBRATION_WINDOW_M)?;
     let r = Run {
         amplitude: a,
         scale: s,

@@ -21,7 +21,8 @@ pub struct PredictArgs {
     /// Number of packing seeds (seed, seed+1, ...); the spread is over seeds.
     #[arg(long, default_value_t = 1)]
     pub seeds: u64,
-    /// Travel averaged over per seed, m.
+    /// Travel averaged over per seed, m (`twin calibrate-field` averages over 0.6 m: pass
+    /// `--window 0.6` to reproduce its cached runs below about 1.4 km/h).
     #[arg(long, default_value_t = 0.8)]
     pub window: f64,
     /// Output: text or json.
