@@ -109,11 +109,8 @@ struct Run {
 }
 
 fn range(s: &str, what: &str) -> Result<(f64, f64)> {
-    let (a, b) = s
-        .split_once(':')
-        .with_context(|| format!("{what} range '{s}' must be LOW:HIGH"))?;
-    let (a, b): (f64, f64) = (a.trim().parse()?, b.trim().parse()?);
-    if !(a.is_finite() && b.is_finite() && a < b) {
+    let (a, b) = crate::plant_setup::low_high(s, &format!("{what} range"))?;
+    if a == b {
         bail!("{what} range '{s}': LOW must be below HIGH");
     }
     Ok((a, b))

@@ -166,19 +166,25 @@ impl PlantArgs {
     }
 }
 
-/// Parses `--radius-spread LOW:HIGH`: multiples of the base radius, 0 < LOW ≤ HIGH ≤ 3.
-fn parse_spread(text: &str) -> Result<[f64; 2]> {
-    let bad = || {
-        anyhow::anyhow!(
-            "--radius-spread '{text}': give LOW:HIGH multiples of the base radius with \
-             0 < LOW <= HIGH <= 3, e.g. 0.8:1.2"
-        )
-    };
+/// Parses a `LOW:HIGH` argument: two finite numbers, LOW ≤ HIGH; errors name `what`.
+pub fn low_high(text: &str, what: &str) -> Result<(f64, f64)> {
+    let bad = || anyhow::anyhow!("{what} '{text}': give LOW:HIGH, two numbers with LOW <= HIGH");
     let (lo, hi) = text.split_once(':').ok_or_else(bad)?;
     let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
     let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
-    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi && hi <= 3.0) {
+    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
         return Err(bad());
+    }
+    Ok((lo, hi))
+}
+
+/// Parses `--radius-spread LOW:HIGH`: multiples of the base radius, 0 < LOW ≤ HIGH ≤ 3.
+fn parse_spread(text: &str) -> Result<[f64; 2]> {
+    let (lo, hi) = low_high(text, "--radius-spread")?;
+    if !(lo > 0.0 && hi <= 3.0) {
+        anyhow::bail!(
+            "--radius-spread '{text}': multiples of the base radius must lie in (0, 3], e.g. 0.8:1.2"
+        );
     }
     Ok([lo, hi])
 }
