@@ -313,6 +313,12 @@ fn bad_field_input_fails_cleanly() {
     }
     let (ok, _, err) = twin(&["gap", "data/field/clay_training.csv", "--holdout", "random"]);
     assert!(!ok && err.contains("frequency, speed or both"), "{err}");
+    for bad in ["1.5", "-0.1", "NaN"] {
+        let flag = format!("--level-sd={bad}");
+        let (ok, _, err) = twin(&["gap", "data/field/clay_training.csv", &flag]);
+        assert!(!ok && err.contains("--level-sd"), "{bad}: {err}");
+        assert!(!err.contains("panicked"), "{bad}: {err}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -53,6 +53,10 @@ pub struct DiagnoseArgs {
     /// Assumed repeatability of a field steady mean, fraction of draught (1 SD).
     #[arg(long, default_value_t = 0.02)]
     pub field_noise: f64,
+    /// Assumed model-form level discrepancy of the twin, fraction of its draught (1 SD,
+    /// common to all points): a level gap within it is not attributed to an effect.
+    #[arg(long, default_value_t = 0.0)]
+    pub level_sd: f64,
     /// Re-run the DEM with the chosen effect at the held-out points (shrinkage check).
     #[arg(long)]
     pub rerun: bool,
@@ -103,6 +107,9 @@ pub struct ValidateArgs {
     /// lifted), as field CSVs can with the `kind` column.
     #[arg(long)]
     pub aux_rows: bool,
+    /// The diagnoser's model-form level SD (see `twin gap --level-sd`).
+    #[arg(long, default_value_t = 0.0)]
+    pub level_sd: f64,
 }
 
 /// Seed offset and base radius of the truth set: another packing and a 10 % larger grain,

@@ -94,6 +94,11 @@ pub struct Options {
     pub field_noise_frac: f64,
     /// The library to choose from.
     pub library: Vec<Effect>,
+    /// Assumed model-form level discrepancy of the twin, fraction of its draught (1 SD),
+    /// common to all points: the coarse twin's level moves with its grain size (a 10 %
+    /// larger grain draws about 17 % more), so a level gap within this is noise, not an
+    /// effect. 0 = none (the twin's packing spread only).
+    pub level_sd_frac: f64,
 }
 
 impl Default for Options {
@@ -102,6 +107,7 @@ impl Default for Options {
             holdout: Holdout::Both,
             field_noise_frac: 0.02,
             library: Effect::ALL.to_vec(),
+            level_sd_frac: 0.0,
         }
     }
 }
@@ -160,11 +166,21 @@ pub fn aux_rows(obs: &[Obs]) -> AuxRows {
     }
 }
 
-/// Aligns field points with the twin's.
-pub fn align(field: &[FieldPoint], em: &Emulator, noise_frac: f64) -> Result<Vec<Obs>> {
+/// Aligns field points with the twin's. `level_sd_frac`: see [`Options::level_sd_frac`].
+pub fn align(
+    field: &[FieldPoint],
+    em: &Emulator,
+    noise_frac: f64,
+    level_sd_frac: f64,
+) -> Result<Vec<Obs>> {
     if !(noise_frac.is_finite() && noise_frac >= 0.0) {
         return Err(GapError::Design(format!(
             "field noise {noise_frac} must be >= 0"
+        )));
+    }
+    if !(level_sd_frac.is_finite() && (0.0..=1.0).contains(&level_sd_frac)) {
+        return Err(GapError::Design(format!(
+            "model-form level SD (`--level-sd`) {level_sd_frac} must be a fraction of the twin's draught in 0..=1 (e.g. 0.15 for 15 %)"
         )));
     }
     field
@@ -194,7 +210,9 @@ pub fn align(field: &[FieldPoint], em: &Emulator, noise_frac: f64) -> Result<Vec
                 ))
             })?;
             let twin = em.points[i].base_n;
-            let (se, common) = em.base_se_split(i);
+            let (se, packing) = em.base_se_split(i);
+            // Both are proportional to the twin's draught, so they add as one common column.
+            let common = packing.hypot(level_sd_frac * twin);
             let sigma = ((noise_frac * p.draught_n).powi(2) + se * se + QUANTUM_N.powi(2) / 12.0).sqrt();
             Ok(Obs {
                 frequency_hz: p.frequency_hz,
@@ -1406,7 +1424,7 @@ pub struct Diagnosis {
 
 /// Runs the diagnosis.
 pub fn diagnose(field: &[FieldPoint], em: &Emulator, opt: &Options) -> Result<Diagnosis> {
-    let obs = align(field, em, opt.field_noise_frac)?;
+    let obs = align(field, em, opt.field_noise_frac, opt.level_sd_frac)?;
     let folds = folds(&obs, opt.holdout)?;
     let bd = breakdown(&obs, field);
     let null = score_model(em, &obs, &folds, &[], None);
@@ -1919,6 +1937,41 @@ mod tests {
     }
 
     #[test]
+    fn model_form_level_sd_absorbs_a_level_gap_but_not_an_offset() {
+        let em = Emulator::from_cache(&synthetic_cache("twin", 1, 0.0)).unwrap();
+        // The field 12 % above the twin everywhere: a pure level gap, as coarser grains give.
+        let level = field_from(&em, &Magnitudes::default(), 1.12);
+        let plain = diagnose(&level, &em, &Options::default()).unwrap();
+        assert_ne!(plain.verdict, Verdict::None, "{:?}", plain.summary);
+        let opt = Options {
+            level_sd_frac: 0.15,
+            ..Options::default()
+        };
+        let d = diagnose(&level, &em, &opt).unwrap();
+        assert_eq!(d.verdict, Verdict::None, "{:?}", d.summary);
+        // A constant offset is not a level: it is still found, and sized.
+        let m = Magnitudes {
+            offset: 2500.0,
+            ..Magnitudes::default()
+        };
+        let d = diagnose(&field_from(&em, &m, 1.0), &em, &opt).unwrap();
+        assert_eq!(d.verdict, Verdict::Attributed, "{:?}", d.summary);
+        assert!(
+            d.chosen == [Effect::SensorOffset] || d.chosen == [Effect::RollingResistance],
+            "{:?}",
+            d.chosen
+        );
+        for bad in [-0.1, 1.5, f64::NAN] {
+            let opt = Options {
+                level_sd_frac: bad,
+                ..Options::default()
+            };
+            let e = diagnose(&level, &em, &opt).unwrap_err().to_string();
+            assert!(e.contains("model-form level SD"), "{e}");
+        }
+    }
+
+    #[test]
     fn aliases_share_the_posterior_and_priors_break_ties() {
         let em = Emulator::from_cache(&synthetic_cache("twin", 1, 0.0)).unwrap();
         let opt = Options::default();
@@ -1964,7 +2017,7 @@ mod tests {
             offset: 3600.0,
             ..Magnitudes::default()
         };
-        let obs = align(&field_from(&em, &m, 1.0), &em, 0.02).unwrap();
+        let obs = align(&field_from(&em, &m, 1.0), &em, 0.02, 0.0).unwrap();
         let f = folds(&obs, Holdout::Both).unwrap();
         let s = score_model(&em, &obs, &f, &[Effect::SensorOffset], None);
         assert!(s.at_bound[0]);
@@ -1975,7 +2028,7 @@ mod tests {
             offset: 1500.0,
             ..Magnitudes::default()
         };
-        let obs = align(&field_from(&em, &m, 1.0), &em, 0.02).unwrap();
+        let obs = align(&field_from(&em, &m, 1.0), &em, 0.02, 0.0).unwrap();
         let s = score_model(&em, &obs, &f, &[Effect::SensorOffset], None);
         assert!(prior_conflicts(&em, &obs, &s).is_empty());
     }
@@ -2085,7 +2138,7 @@ mod tests {
             offset: l.magnitude,
             ..Magnitudes::default()
         };
-        let obs = align(&field_from(&em, &m, 1.0), &em, 0.02).unwrap();
+        let obs = align(&field_from(&em, &m, 1.0), &em, 0.02, 0.0).unwrap();
         let b = breakdown(&obs, &field_from(&em, &m, 1.0));
         assert!((b.chi2_null - b.chi2_null_limit).abs() < 0.05 * b.chi2_null_limit);
         assert!(id.physics_flags.is_empty(), "{:?}", id.physics_flags);

@@ -50,6 +50,7 @@ pub fn run_cli(a: &crate::gap_cmd::DiagnoseArgs) -> Result<()> {
     let opt = Options {
         holdout: Holdout::parse(&a.holdout)?,
         field_noise_frac: a.field_noise,
+        level_sd_frac: a.level_sd,
         ..Options::default()
     };
     let d = diagnose(&field, &em, &opt)?;
@@ -271,7 +272,12 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
         r.field, r.sim, c.soil, c.shovel, c.depth_m, c.preset, c.amplitude_m * 1e3, c.base_radius_m * 1e3, c.seed, r.field, if r.dem_shrinkage.is_some() { " --rerun" } else { "" });
     let _ = writeln!(s, "**Conclusion.** {}\n", d.summary);
     let _ = writeln!(s, "## 1. Where the gap lies\n");
-    let _ = writeln!(s, "Field and twin are both PLC steady means (the twin through its own load-cell filter, cycle sampling and 10 N quantisation). σ per point = {:.1} % field repeatability (assumed) ⊕ twin SE (packing-seed spread) ⊕ quantisation.\n", 100.0 * d.options.field_noise_frac);
+    let level = if d.options.level_sd_frac > 0.0 {
+        format!(" A model-form level discrepancy of {:.1} % of the twin's draught (1 SD, assumed with `--level-sd`) is common to all points, with the twin's packing scale.", 100.0 * d.options.level_sd_frac)
+    } else {
+        String::new()
+    };
+    let _ = writeln!(s, "Field and twin are both PLC steady means (the twin through its own load-cell filter, cycle sampling and 10 N quantisation). σ per point = {:.1} % field repeatability (assumed) ⊕ twin SE (packing-seed spread) ⊕ quantisation.{level}\n", 100.0 * d.options.field_noise_frac);
     let _ = writeln!(
         s,
         "![draught](./{stem}_draught.svg)\n\n![residual](./{stem}_residual.svg)\n"

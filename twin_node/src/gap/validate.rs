@@ -728,7 +728,10 @@ pub fn run_cli(a: &crate::gap_cmd::ValidateArgs) -> anyhow::Result<()> {
         trials: a.trials,
         seed: a.seed,
         noise_frac: 0.015,
-        diagnosis: Options::default(),
+        diagnosis: Options {
+            level_sd_frac: a.level_sd,
+            ..Options::default()
+        },
         aux_rows: a.aux_rows,
     };
     let s = run_suite(&truth, &twin, &opt)?;
