@@ -27,6 +27,10 @@ use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// The achieved real-time factor must reach this fraction of the requested one to count as
+/// keeping pace (`/diagnostics` OK, no console warning).
+pub const RTF_TOLERANCE: f64 = 0.95;
+
 /// How fast simulated time runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TimeScale {
@@ -301,6 +305,32 @@ fn publish(subs: &Subscribers, e: TwinEvent) {
     s.retain(|tx| tx.send(e.clone()).is_ok());
 }
 
+/// What the console is told about pace, when it changes.
+#[derive(Debug, PartialEq)]
+enum PaceNews {
+    /// The DEM fell behind the requested time scale.
+    FallsBehind(String),
+    /// It keeps pace again.
+    KeepsPace(String),
+}
+
+/// Whether the DEM is behind `requested` at the `achieved` factor of the last diagnostics
+/// period, and what to say when that differs from what the user was last told (`told`).
+fn pace_news(achieved: f64, requested: f64, told: bool) -> (bool, Option<PaceNews>) {
+    let behind = achieved < RTF_TOLERANCE * requested;
+    let news = match (behind, told) {
+        (true, false) => Some(PaceNews::FallsBehind(format!(
+            "the DEM runs at {achieved:.2} x real time, slower than the requested {requested}: simulated time falls behind the wall clock (no physics is skipped; stamps and /clock stay simulated time); --time-scale {:.2} would keep pace now",
+            (0.9 * achieved).max(0.01)
+        ))),
+        (false, true) => Some(PaceNews::KeepsPace(format!(
+            "the DEM keeps pace again: {achieved:.2} x real time (requested {requested})"
+        ))),
+        _ => None,
+    };
+    (behind, news)
+}
+
 fn run_loop(
     mut plant: Plant,
     mut config: RuntimeConfig,
@@ -325,6 +355,8 @@ fn run_loop(
     let mut next_clock = t0;
     let mut last_diag = (wall0, t0, 0u64);
     let mut steps = 0u64;
+    // Whether the user has been told that the DEM falls behind the requested time scale.
+    let mut behind_told = false;
     let fill = |d: &mut RuntimeDiagnostics, plant: &Plant| {
         d.sim_time_s = plant.time();
         d.wall_time_s = wall0.elapsed().as_secs_f64();
@@ -357,6 +389,8 @@ fn run_loop(
                         TimeScale::Max => None,
                     };
                     (sched_wall0, sched_t0) = (Instant::now(), plant.time());
+                    // Judged afresh against the new scale.
+                    behind_told = false;
                 }
             }
         }
@@ -433,6 +467,15 @@ fn run_loop(
             let dw = now.duration_since(last_diag.0).as_secs_f64();
             diag.achieved_factor = (t - last_diag.1) / dw;
             diag.step_time_s = dw / (steps - last_diag.2).max(1) as f64;
+            if let TimeScale::Factor(f) = config.time_scale {
+                let (behind, news) = pace_news(diag.achieved_factor, f, behind_told);
+                match news {
+                    Some(PaceNews::FallsBehind(m)) => tracing::warn!("{m}"),
+                    Some(PaceNews::KeepsPace(m)) => tracing::info!("{m}"),
+                    None => {}
+                }
+                behind_told = behind;
+            }
             fill(&mut diag, &plant);
             publish(&subs, TwinEvent::Diagnostics(diag.clone()));
             last_diag = (now, t, steps);
@@ -441,4 +484,33 @@ fn run_loop(
     fill(&mut diag, &plant);
     publish(&subs, TwinEvent::Stopped(diag.clone()));
     diag
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pace_is_told_once_per_change() {
+        // Behind at 0.5 of 1: told once, with a time scale that keeps pace.
+        let (behind, news) = pace_news(0.5, 1.0, false);
+        assert!(behind);
+        match news {
+            Some(PaceNews::FallsBehind(m)) => {
+                assert!(
+                    m.contains("0.50 x real time") && m.contains("--time-scale 0.45"),
+                    "{m}"
+                )
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(pace_news(0.4, 1.0, true), (true, None));
+        // Within the tolerance of the request counts as keeping pace.
+        let (behind, news) = pace_news(0.96, 1.0, true);
+        assert!(!behind);
+        assert!(matches!(news, Some(PaceNews::KeepsPace(_))), "{news:?}");
+        assert_eq!(pace_news(0.2, 0.1, false), (false, None));
+        // A request below what the DEM achieves is met, however slow the DEM.
+        assert_eq!(pace_news(0.05, 0.05, false), (false, None));
+    }
 }

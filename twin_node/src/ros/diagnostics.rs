@@ -21,8 +21,7 @@ use std::collections::VecDeque;
 
 /// How many recent rejections `/diagnostics` lists.
 const KEEP_REJECTIONS: usize = 5;
-/// The achieved factor must reach this fraction of the requested one to be OK.
-const RTF_TOLERANCE: f64 = 0.95;
+use crate::runtime::RTF_TOLERANCE;
 
 /// What the diagnostics report, accumulated from the runtime events.
 #[derive(Debug)]
