@@ -118,6 +118,12 @@ pub struct DiggingSpec {
     /// resists rolling as a sphere cannot. See [`DIMER_BOND_STIFFNESS`].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dimer_fraction: Option<f64>,
+    /// Share of the dimers grown into rigid 3-sphere chains, 0–1 (`None`: none), each by
+    /// gluing the closest free touching grain to one of its ends, as far as free grains are
+    /// left. Needs `dimer_fraction`; with it the soil holds the study's 1-, 2- and 3-sphere
+    /// mix.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trimer_share: Option<f64>,
     /// Plants in the soil (`None`: no crop). Needs a soil whose material set has tuber,
     /// root and stem materials and bond parameters (the sandy loam).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -276,6 +282,7 @@ impl Default for DiggingSpec {
             cohesion_scale: 1.0,
             mechanism: VibrationMechanism::default(),
             dimer_fraction: None,
+            trimer_share: None,
             crop: None,
         }
     }
@@ -363,6 +370,18 @@ impl DiggingSpec {
             if !(0.0..=1.0).contains(&f) {
                 return Err(DiggingError::Invalid(format!(
                     "dimer_fraction = {f} must be between 0 (single spheres) and 1 (all grains in dimers)"
+                )));
+            }
+        }
+        if let Some(t) = self.trimer_share {
+            if !(0.0..=1.0).contains(&t) {
+                return Err(DiggingError::Invalid(format!(
+                    "trimer_share = {t} must be between 0 (no trimers) and 1 (every dimer grown to a trimer)"
+                )));
+            }
+            if t > 0.0 && !self.dimer_fraction.is_some_and(|f| f > 0.0) {
+                return Err(DiggingError::Invalid(format!(
+                    "trimer_share = {t} grows dimers into trimers, but the soil has no dimers: set dimer_fraction too"
                 )));
             }
         }
@@ -477,6 +496,9 @@ impl FreshSoil {
         let mut tile = Self::from_bin(&bin);
         if let Some(f) = spec.dimer_fraction.filter(|f| *f > 0.0) {
             tile.glue_dimers(f, spec.seed);
+            if let Some(t) = spec.trimer_share.filter(|t| *t > 0.0) {
+                tile.grow_trimers(t, spec.seed);
+            }
         }
         Ok(tile)
     }
@@ -564,6 +586,91 @@ impl FreshSoil {
                 made += 1;
             }
         }
+    }
+
+    /// Grows `share` of the tile's dimers (its bonds, each gluing two grains) into 3-sphere
+    /// chains, in a seeded random order: each takes the closest free grain touching either
+    /// end (gap under 5 % of the smaller radius, as for dimers), until the share is reached
+    /// or no free grain touches a dimer still to grow. Returns the trimers made.
+    pub fn grow_trimers(&mut self, share: f64, seed: u64) -> usize {
+        use rand::seq::SliceRandom;
+        use rand::SeedableRng;
+        let n = self.particles.len();
+        let index: std::collections::HashMap<u64, usize> = self
+            .particles
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (p.id, k))
+            .collect();
+        let mut taken = vec![false; n];
+        let mut dimers = Vec::new();
+        for (a, b) in &self.bonds {
+            if let (Some(&i), Some(&j)) = (index.get(a), index.get(b)) {
+                taken[i] = true;
+                taken[j] = true;
+                dimers.push((i, j));
+            }
+        }
+        dimers.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(
+            seed ^ 0x7e1_3e55,
+        ));
+        let wanted = (share * dimers.len() as f64).round() as usize;
+        let mut made = 0;
+        for &(i, j) in &dimers {
+            if made == wanted {
+                break;
+            }
+            let ps = &self.particles;
+            let best = [i, j]
+                .into_iter()
+                .flat_map(|end| (0..n).filter(|&k| !taken[k]).map(move |k| (end, k)))
+                .map(|(end, k)| {
+                    let gap = (ps[end].pos - ps[k].pos).norm() - ps[end].radius - ps[k].radius;
+                    (end, k, gap)
+                })
+                .filter(|&(end, k, gap)| gap < 0.05 * ps[end].radius.min(ps[k].radius))
+                .min_by(|a, b| a.2.total_cmp(&b.2));
+            if let Some((end, k, _)) = best {
+                taken[k] = true;
+                self.bonds.push((ps[end].id, ps[k].id));
+                made += 1;
+            }
+        }
+        made
+    }
+
+    /// Grains on their own, in dimers and in trimers (clumps of the tile's bonds; a clump of
+    /// more than three grains counts as a trimer).
+    pub fn clumps(&self) -> (usize, usize, usize) {
+        let index: std::collections::HashMap<u64, usize> = self
+            .particles
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (p.id, k))
+            .collect();
+        let mut root: Vec<usize> = (0..self.particles.len()).collect();
+        fn find(root: &mut [usize], mut i: usize) -> usize {
+            while root[i] != i {
+                root[i] = root[root[i]];
+                i = root[i];
+            }
+            i
+        }
+        for (a, b) in &self.bonds {
+            if let (Some(&i), Some(&j)) = (index.get(a), index.get(b)) {
+                let (ri, rj) = (find(&mut root, i), find(&mut root, j));
+                root[ri] = rj;
+            }
+        }
+        let mut size = std::collections::HashMap::new();
+        for i in 0..self.particles.len() {
+            *size.entry(find(&mut root, i)).or_insert(0usize) += 1;
+        }
+        size.values().fold((0, 0, 0), |(s, d, t), &k| match k {
+            1 => (s + 1, d, t),
+            2 => (s, d + 1, t),
+            _ => (s, d, t + 1),
+        })
     }
 
     /// A tile from a generated periodic bin: surface moved to z = 0, centred on y = 0.

@@ -194,6 +194,55 @@ fn dimers_glue_touching_pairs_and_hold_through_the_window() {
     assert!(dt0 > 1e-4, "the glue must not shorten the time step: {dt0}");
 }
 
+#[test]
+fn trimers_grow_from_dimers_by_a_touching_grain_and_are_refused_without_them() {
+    let mut spec = small_spec();
+    spec.dimer_fraction = Some(0.8);
+    let dimers = FreshSoil::generate(&spec).unwrap();
+    let (singles0, dimers0, trimers0) = dimers.clumps();
+    assert_eq!(trimers0, 0);
+    assert_eq!(singles0 + 2 * dimers0, dimers.particles.len());
+    spec.trimer_share = Some(0.5);
+    let tile = FreshSoil::generate(&spec).unwrap();
+    let (singles, pairs, trimers) = tile.clumps();
+    // The same packing and dimers (same seed), then a free grain glued to some of them:
+    // as many as asked or as free touching grains allow, never more.
+    assert_eq!(tile.particles.len(), dimers.particles.len());
+    assert_eq!(tile.bonds[..dimers.bonds.len()], dimers.bonds[..]);
+    assert_eq!(tile.bonds.len(), dimers.bonds.len() + trimers);
+    assert!(
+        trimers > 0 && trimers <= (0.5 * dimers0 as f64).round() as usize,
+        "{trimers}"
+    );
+    assert_eq!((pairs + trimers, singles + trimers), (dimers0, singles0));
+    let by_id = |id: u64| tile.particles.iter().find(|p| p.id == id).unwrap();
+    let mut degree = std::collections::HashMap::new();
+    for &(a, b) in &tile.bonds {
+        *degree.entry(a).or_insert(0) += 1;
+        *degree.entry(b).or_insert(0) += 1;
+        let (pa, pb) = (by_id(a), by_id(b));
+        let gap = (pa.pos - pb.pos).norm() - pa.radius - pb.radius;
+        assert!(gap < 0.05 * pa.radius.min(pb.radius), "gap {gap}");
+    }
+    // Chains: the middle grain of a trimer holds two bonds, no grain more.
+    assert_eq!(degree.values().filter(|&&d| d == 2).count(), trimers);
+    assert!(degree.values().all(|&d| d <= 2));
+
+    spec.dimer_fraction = None;
+    let e = spec.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("trimer_share") && e.contains("dimer_fraction"),
+        "{e}"
+    );
+    spec.dimer_fraction = Some(0.8);
+    spec.trimer_share = Some(1.5);
+    assert!(spec
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("trimer_share"));
+}
+
 /// A sandy-loam strip with plants every 0.3 m (denser than the field, so a short run sees
 /// several), shallow so that it runs quickly.
 fn crop_spec() -> DiggingSpec {

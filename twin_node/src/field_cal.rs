@@ -171,6 +171,7 @@ fn plant(preset: &str, shape: Shape, a: f64, s: f64) -> PlantArgs {
         cohesion_scale: Some(s / preset_scale),
         restitution_floor: None,
         strip_width: None,
+        trimers: None,
         dimers: Some(shape.dimers.unwrap_or(0.0)),
         tile_length: Some(
             shape

@@ -43,10 +43,15 @@ pub struct PlantArgs {
     /// 0 runs the study's restitutions, soil–steel 0.05, at a time step about 20× smaller).
     #[arg(long)]
     pub restitution_floor: Option<f64>,
-    /// Fraction of the soil grains glued pairwise into rigid dimers, 0–1 (default: single
-    /// spheres, as calibrated). The study's soil mixed 1-, 2- and 3-sphere particles.
+    /// Fraction of the soil grains glued pairwise into rigid dimers, 0–1 (default: the
+    /// preset's, 0.8 for the clay twin as calibrated, else single spheres). The study's soil
+    /// mixed 1-, 2- and 3-sphere particles.
     #[arg(long)]
     pub dimers: Option<f64>,
+    /// Share of the dimers grown into rigid 3-sphere chains, 0–1 (default none; needs
+    /// dimers, which the clay twin has): the study's 1-, 2- and 3-sphere mix. Not calibrated.
+    #[arg(long)]
+    pub trimers: Option<f64>,
     /// Length of the settled fresh-soil tile that is copied ahead of the tool, m (default
     /// 0.2); a longer tile repeats its packing less often along the travel.
     #[arg(long)]
@@ -117,6 +122,19 @@ impl PlantArgs {
                 anyhow::bail!("--dimers {f} is out of range: a fraction of the grains, 0 to 1");
             }
             digging.dimer_fraction = (f > 0.0).then_some(f);
+        }
+        if let Some(t) = self.trimers {
+            if !(t.is_finite() && (0.0..=1.0).contains(&t)) {
+                anyhow::bail!(
+                    "--trimers {t} is out of range: the share of the dimers grown to trimers, 0 to 1"
+                );
+            }
+            if t > 0.0 && !digging.dimer_fraction.is_some_and(|f| f > 0.0) {
+                anyhow::bail!(
+                    "--trimers {t} grows dimers into trimers, but this soil has none: add --dimers (e.g. --dimers 0.8)"
+                );
+            }
+            digging.trimer_share = (t > 0.0).then_some(t);
         }
         if self.crop {
             digging.crop = Some(preset.crop());
@@ -193,8 +211,14 @@ fn parse_spread(text: &str) -> Result<[f64; 2]> {
 pub fn build_tile(cfg: &PlantConfig) -> Result<FreshSoil> {
     let t0 = std::time::Instant::now();
     let tile = FreshSoil::generate(&cfg.effective_digging()).context("generating the soil tile")?;
+    let (singles, dimers, trimers) = tile.clumps();
+    let shape = if dimers + trimers > 0 {
+        format!(" ({singles} single grains, {dimers} dimers, {trimers} trimers)")
+    } else {
+        String::new()
+    };
     tracing::info!(
-        "soil tile: {} particles, {:.0} kg/m³, {:.1} s",
+        "soil tile: {} particles{shape}, {:.0} kg/m³, {:.1} s",
         tile.particles.len(),
         tile.bulk_density,
         t0.elapsed().as_secs_f64()
@@ -258,6 +282,28 @@ mod tests {
         );
         assert!((sandy("0.014") - 1.4).abs() < 1e-12);
         assert!((sandy("0.025") - 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn trimers_flag_needs_dimers_and_a_share() {
+        let clay = config(&["--trimers", "0.5"]).unwrap().digging;
+        assert_eq!(
+            (clay.dimer_fraction, clay.trimer_share),
+            (Some(0.8), Some(0.5))
+        );
+        assert_eq!(
+            config(&["--trimers", "0"]).unwrap().digging.trimer_share,
+            None
+        );
+        for args in [
+            &["--trimers", "1.5"][..],
+            &["--trimers", "NaN"][..],
+            &["--soil", "sandy-loam", "--trimers", "0.5"][..],
+            &["--dimers", "0", "--trimers", "0.5"][..],
+        ] {
+            let e = config(args).unwrap_err().to_string();
+            assert!(e.contains("--trimers"), "{args:?}: {e}");
+        }
     }
 
     #[test]

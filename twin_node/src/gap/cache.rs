@@ -63,7 +63,13 @@ pub struct CacheConfig {
 /// The soil shape of a strip as the cache records it, e.g. `dimers 0.80, tile 0.40 m`.
 pub fn soil_shape(d: &dem_core::digging::DiggingSpec) -> String {
     match d.dimer_fraction {
-        Some(f) if f > 0.0 => format!("dimers {f:.2}, tile {:.2} m", d.tile_length),
+        Some(f) if f > 0.0 => match d.trimer_share.filter(|t| *t > 0.0) {
+            Some(t) => format!(
+                "dimers {f:.2}, {t:.2} of them trimers, tile {:.2} m",
+                d.tile_length
+            ),
+            None => format!("dimers {f:.2}, tile {:.2} m", d.tile_length),
+        },
         _ => format!("spheres, tile {:.2} m", d.tile_length),
     }
 }
