@@ -488,6 +488,10 @@ pub struct FreshSoil {
     pub bulk_density: f64,
 }
 
+/// Largest surface gap, as a fraction of the smaller radius, of two grains glued into a
+/// clump (dimer or trimer): they must touch in the settled tile.
+const GLUE_GAP: f64 = 0.05;
+
 impl FreshSoil {
     /// Generates the tile of a spec (layered rain, compaction, settling).
     pub fn generate(spec: &DiggingSpec) -> Result<Self, DiggingError> {
@@ -545,12 +549,7 @@ impl FreshSoil {
         let n = self.particles.len();
         let pairs_wanted = (fraction * n as f64 / 2.0).round() as usize;
         let mut taken = vec![false; n];
-        let index: std::collections::HashMap<u64, usize> = self
-            .particles
-            .iter()
-            .enumerate()
-            .map(|(k, p)| (p.id, k))
-            .collect();
+        let index = self.index_by_id();
         for (a, b) in &self.bonds {
             for id in [a, b] {
                 if let Some(&k) = index.get(id) {
@@ -577,7 +576,7 @@ impl FreshSoil {
                     let pj = &self.particles[j];
                     (j, (pi.pos - pj.pos).norm() - pi.radius - pj.radius)
                 })
-                .filter(|&(j, gap)| gap < 0.05 * pi.radius.min(self.particles[j].radius))
+                .filter(|&(j, gap)| gap < GLUE_GAP * pi.radius.min(self.particles[j].radius))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             if let Some((j, _)) = best {
                 taken[i] = true;
@@ -596,12 +595,7 @@ impl FreshSoil {
         use rand::seq::SliceRandom;
         use rand::SeedableRng;
         let n = self.particles.len();
-        let index: std::collections::HashMap<u64, usize> = self
-            .particles
-            .iter()
-            .enumerate()
-            .map(|(k, p)| (p.id, k))
-            .collect();
+        let index = self.index_by_id();
         let mut taken = vec![false; n];
         let mut dimers = Vec::new();
         for (a, b) in &self.bonds {
@@ -628,7 +622,7 @@ impl FreshSoil {
                     let gap = (ps[end].pos - ps[k].pos).norm() - ps[end].radius - ps[k].radius;
                     (end, k, gap)
                 })
-                .filter(|&(end, k, gap)| gap < 0.05 * ps[end].radius.min(ps[k].radius))
+                .filter(|&(end, k, gap)| gap < GLUE_GAP * ps[end].radius.min(ps[k].radius))
                 .min_by(|a, b| a.2.total_cmp(&b.2));
             if let Some((end, k, _)) = best {
                 taken[k] = true;
@@ -639,15 +633,19 @@ impl FreshSoil {
         made
     }
 
-    /// Grains on their own, in dimers and in trimers (clumps of the tile's bonds; a clump of
-    /// more than three grains counts as a trimer).
-    pub fn clumps(&self) -> (usize, usize, usize) {
-        let index: std::collections::HashMap<u64, usize> = self
-            .particles
+    /// Particle index by id.
+    fn index_by_id(&self) -> std::collections::HashMap<u64, usize> {
+        self.particles
             .iter()
             .enumerate()
             .map(|(k, p)| (p.id, k))
-            .collect();
+            .collect()
+    }
+
+    /// Grains on their own, in dimers and in trimers (clumps of the tile's bonds; a clump of
+    /// more than three grains counts as a trimer).
+    pub fn clumps(&self) -> (usize, usize, usize) {
+        let index = self.index_by_id();
         let mut root: Vec<usize> = (0..self.particles.len()).collect();
         fn find(root: &mut [usize], mut i: usize) -> usize {
             while root[i] != i {
