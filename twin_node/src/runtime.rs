@@ -29,7 +29,13 @@ use std::time::{Duration, Instant};
 
 /// The achieved real-time factor must reach this fraction of the requested one to count as
 /// keeping pace (`/diagnostics` OK, no console warning).
-pub const RTF_TOLERANCE: f64 = 0.95;
+const RTF_TOLERANCE: f64 = 0.95;
+
+/// Whether the DEM falls behind a requested time scale at an achieved real-time factor: the
+/// one test behind the console warning and the `/diagnostics` WARN.
+pub fn falls_behind(achieved: f64, requested: f64) -> bool {
+    achieved < RTF_TOLERANCE * requested
+}
 
 /// How fast simulated time runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -317,7 +323,7 @@ enum PaceNews {
 /// Whether the DEM is behind `requested` at the `achieved` factor of the last diagnostics
 /// period, and what to say when that differs from what the user was last told (`told`).
 fn pace_news(achieved: f64, requested: f64, told: bool) -> (bool, Option<PaceNews>) {
-    let behind = achieved < RTF_TOLERANCE * requested;
+    let behind = falls_behind(achieved, requested);
     let news = match (behind, told) {
         (true, false) => Some(PaceNews::FallsBehind(format!(
             "the DEM runs at {achieved:.2} x real time, slower than the requested {requested}: simulated time falls behind the wall clock (no physics is skipped; stamps and /clock stay simulated time); --time-scale {:.2} would keep pace now",

@@ -13,6 +13,7 @@
 
 use super::params::NodeParams;
 use super::topics::stamp;
+use crate::runtime::falls_behind;
 use crate::runtime::RuntimeDiagnostics;
 use dem_core::plant::PlcSample;
 use msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
@@ -21,7 +22,6 @@ use std::collections::VecDeque;
 
 /// How many recent rejections `/diagnostics` lists.
 const KEEP_REJECTIONS: usize = 5;
-use crate::runtime::RTF_TOLERANCE;
 
 /// What the diagnostics report, accumulated from the runtime events.
 #[derive(Debug)]
@@ -129,7 +129,7 @@ impl DiagState {
             (DiagnosticStatus::OK, "starting".to_string())
         } else {
             match d.requested_scale {
-                Some(f) if d.achieved_factor < RTF_TOLERANCE * f => (
+                Some(f) if falls_behind(d.achieved_factor, f) => (
                     DiagnosticStatus::WARN,
                     format!(
                         "DEM slower than requested: real-time factor {:.3} of {f}",
