@@ -378,6 +378,11 @@ impl BagWriter {
         self.mcap_mut()?.flush().map_err(mcap_err(&path))?;
         self.last_flush = Instant::now();
         self.flushed_messages = self.message_count;
+        tracing::debug!(
+            "bag flushed: {} messages on disk in {}",
+            self.flushed_messages,
+            path.display()
+        );
         Ok(())
     }
 

@@ -17,6 +17,7 @@ use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 const STATUS: &str = "/harvester/plc/status";
@@ -49,13 +50,40 @@ fn twin(args: &[&str]) -> String {
     out
 }
 
-/// Starts a recording `twin run` that runs until signalled; returns once the bag exists.
-fn spawn_recording(bag: &Path, time_scale: &str) -> Child {
+/// A recording `twin run` that runs until signalled.
+struct Recording {
+    child: Child,
+    /// The writer's "bag flushed: N messages" log lines: (flushes seen, N of the last).
+    flushed: Arc<Mutex<(u32, u64)>>,
+}
+
+impl Recording {
+    /// Waits (up to `limit`) until at least `flushes` periodic flushes have put at least
+    /// `messages` on disk, so that a kill leaves a known minimum however slow the machine;
+    /// returns the messages on disk as of the last flush seen.
+    fn wait_flushed(&self, flushes: u32, messages: u64, limit: Duration) -> u64 {
+        let t0 = Instant::now();
+        loop {
+            let (n, m) = *self.flushed.lock().unwrap();
+            if n >= flushes && m >= messages {
+                return m;
+            }
+            assert!(
+                t0.elapsed() < limit,
+                "after {limit:?}, {n} flushes with {m} messages on disk"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+/// Starts a recording `twin run`; returns once the bag exists.
+fn spawn_recording(bag: &Path, time_scale: &str) -> Recording {
     let mut child = Command::new(twin_bin())
         .current_dir(workspace())
         .args([
             "--log",
-            "info",
+            "info,bags=debug",
             "run",
             "--no-ros",
             "--quiet",
@@ -78,9 +106,21 @@ fn spawn_recording(bag: &Path, time_scale: &str) -> Child {
             other => panic!("twin run did not start recording: {other:?}"),
         }
     }
-    // Keep draining stderr so the child never blocks on a full pipe.
-    std::thread::spawn(move || for _ in lines {});
-    child
+    let flushed = Arc::new(Mutex::new((0, 0)));
+    let seen = Arc::clone(&flushed);
+    // Keeps draining stderr so the child never blocks on a full pipe.
+    std::thread::spawn(move || {
+        for l in lines.map_while(Result::ok) {
+            let n = l
+                .split_once("bag flushed: ")
+                .and_then(|(_, rest)| rest.split_whitespace().next()?.parse::<u64>().ok());
+            if let Some(n) = n {
+                let mut f = seen.lock().unwrap();
+                *f = (f.0 + 1, n);
+            }
+        }
+    });
+    Recording { child, flushed }
 }
 
 fn signal(child: &Child, sig: &str) {
@@ -229,10 +269,10 @@ fn run_record_writes_a_bag_that_every_reader_reads_completely() {
 fn sigint_to_a_recording_run_leaves_a_finished_bag() {
     let root = scratch("sigint");
     let bag_dir = root.join("interrupted");
-    let mut child = spawn_recording(&bag_dir, "max");
-    std::thread::sleep(Duration::from_millis(2500));
-    signal(&child, "-INT");
-    let status = wait(&mut child, Duration::from_secs(30));
+    let mut rec = spawn_recording(&bag_dir, "max");
+    rec.wait_flushed(2, 60, Duration::from_secs(120));
+    signal(&rec.child, "-INT");
+    let status = wait(&mut rec.child, Duration::from_secs(30));
     assert!(status.success(), "twin run after SIGINT: {status}");
     assert!(bag_dir.join("metadata.yaml").exists());
     let bag = Bag::open(&bag_dir).expect("SIGINT leaves a finished bag");
@@ -249,11 +289,12 @@ fn sigint_to_a_recording_run_leaves_a_finished_bag() {
 fn sigkill_leaves_a_bag_that_twin_bag_recover_restores() {
     let root = scratch("sigkill");
     let bag_dir = root.join("killed");
-    let mut child = spawn_recording(&bag_dir, "max");
-    // Several periodic (1 s) flushes, then a kill between two of them.
-    std::thread::sleep(Duration::from_millis(4500));
-    signal(&child, "-KILL");
-    let _ = wait(&mut child, Duration::from_secs(10));
+    let mut rec = spawn_recording(&bag_dir, "max");
+    // Several periodic (1 s) flushes holding at least 1.5 simulated seconds (≈ 130 /clock,
+    // 13 PLC cycles), then a kill between two of them.
+    let on_disk = rec.wait_flushed(3, 150, Duration::from_secs(120));
+    signal(&rec.child, "-KILL");
+    let _ = wait(&mut rec.child, Duration::from_secs(10));
     assert!(
         !bag_dir.join("metadata.yaml").exists(),
         "killed before finish"
@@ -272,7 +313,12 @@ fn sigkill_leaves_a_bag_that_twin_bag_recover_restores() {
     ]);
     let bag = Bag::open(&fixed).expect("recovered bag");
     let c = counts(&bag);
-    // ≈0.33 s simulated per wall second: ≥ 3 s of flushed recording hold ≥ 8 PLC cycles.
+    // Everything the writer reported on disk before the kill, at least.
+    let total: u64 = c.values().sum();
+    assert!(
+        total >= on_disk,
+        "recovered {total} of {on_disk} flushed: {c:?}"
+    );
     assert!(c[STATUS] >= 8, "{c:?}");
     assert!(c["/clock"] >= 80, "{c:?}");
     assert_monotonic(&bag);

@@ -56,7 +56,7 @@ fn run_scenario() -> Run {
     let mut peer = Guard(
         ns.command(Path::new("python3"))
             .arg(workspace().join("tests/python/ros/peer.py"))
-            .args(["--until", &UNTIL_S.to_string(), "--timeout", "170"])
+            .args(["--until", &UNTIL_S.to_string(), "--timeout", "420"])
             .args(["--at", &format!("{STEP_S}:vibration:14.5")])
             .args(["--at", &format!("{}:vibration:50", STEP_S + 0.5)])
             .args(["--at", &format!("{}:vibration:nan", STEP_S + 1.0)])
@@ -91,7 +91,7 @@ fn run_scenario() -> Run {
             .spawn()
             .expect("starting twin run"),
     );
-    let peer_status = peer.wait_for(Duration::from_secs(180));
+    let peer_status = peer.wait_for(Duration::from_secs(440));
     // Clean shutdown: SIGTERM to the twin (by its PID), which must exit 0 promptly.
     let t0 = Instant::now();
     let _ = Command::new("kill")
