@@ -10,16 +10,17 @@
 //!   the preset; s restores it. It is a property of the preset, not of the soil.
 //!
 //! Everything else is the study's published parameter set (including its hysteretic damping
-//! factor 0.5, which carries the speed dependence).
+//! factor 0.5, which carries the speed dependence; coarse-grained to 0.25 for 20 mm grains,
+//! `contact::scaling`).
 //!
 //! # Method
 //! 1. DEM runs (`twin predict` physics) on a 2⁴ factorial: A × s × frequency × speed at the
 //!    corners of the field grid (cached as JSON in `--runs`).
 //! 2. Emulator: ln F regressed on A, ln s, f, ln v and their two-factor interactions.
-//! 3. Inside the design box (no extrapolation): A from the shape of the response (the spread
-//!    of ln(F_twin/F_field) about its mean, so the level does not count), then s from the
-//!    level (mean relative error) at that A; leave-one-frequency-out and leave-one-speed-out
-//!    refits.
+//! 3. Inside the design box (no extrapolation): at each s, the A that fits the shape of the
+//!    response (the spread of ln(F_twin/F_field) about its mean, so the level does not count);
+//!    then the s whose A fits the level (mean relative error) best; leave-one-frequency-out
+//!    and leave-one-speed-out refits.
 //! 4. `--verify`: DEM runs at every training point with the calibrated (A, s).
 
 use crate::plant_setup::PlantArgs;
@@ -62,6 +63,10 @@ pub struct FieldCalArgs {
     /// Fresh-soil tile length, m (see `twin predict --tile-length`).
     #[arg(long)]
     pub tile_length: Option<f64>,
+    /// Soil packings (seeds 1..=N) averaged at every design and verifying point: the
+    /// dashpot-scaled clay twin's seed-to-seed SD is 20–30 % of the mean.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=16))]
+    pub seeds: u64,
 }
 
 /// Travel averaged over per calibration run, m. Shorter than `twin predict`'s default 0.8 m,
@@ -69,12 +74,19 @@ pub struct FieldCalArgs {
 /// predict` does not reproduce the cached runs; `--window 0.6` does.
 pub const CALIBRATION_WINDOW_M: f64 = 0.6;
 
-/// The soil's particle shape and tile: what the design holds fixed besides the preset.
+/// The soil's particle shape, tile and dashpot: what the design holds fixed besides the
+/// preset.
 #[derive(Clone, Copy, Debug, Default)]
 struct Shape {
     dimers: Option<f64>,
     tile_length: Option<f64>,
+    /// The hysteretic damping ratio the runs use after coarse-graining, where it is not the
+    /// 0.5 of the runs cached before the dashpot was coarse-grained.
+    damping: Option<f64>,
 }
+
+/// The effective clay dashpot of the runs cached before its coarse-graining rule.
+const UNSCALED_DAMPING: f64 = 0.5;
 
 impl Shape {
     /// Part of a cache file name; empty for the default shape (old caches stay valid).
@@ -85,6 +97,9 @@ impl Shape {
         }
         if let Some(l) = self.tile_length {
             t += &format!("-L{l:.2}");
+        }
+        if let Some(z) = self.damping {
+            t += &format!("-z{z:.3}");
         }
         t
     }
@@ -153,7 +168,7 @@ fn read_field(path: &Path) -> Result<Vec<FieldPoint>> {
 
 /// The plant at amplitude `a` and absolute cohesion scale `s` (the design's s replaces the
 /// preset's own correction, so a recalibration does not compound on the last one).
-fn plant(preset: &str, shape: Shape, a: f64, s: f64) -> PlantArgs {
+fn plant(preset: &str, shape: Shape, a: f64, s: f64, seed: u64) -> PlantArgs {
     let preset_scale = dem_core::plant::Preset::from_name(preset)
         .map(|p| {
             p.digging_spec("clay", dem_core::shovel::ShovelSpec::fork())
@@ -165,7 +180,7 @@ fn plant(preset: &str, shape: Shape, a: f64, s: f64) -> PlantArgs {
         shovel: "fork".into(),
         depth: 0.2,
         preset: preset.into(),
-        seed: 1,
+        seed,
         amplitude: Some(a),
         hysteretic_damping: None,
         cohesion_scale: Some(s / preset_scale),
@@ -185,17 +200,55 @@ fn plant(preset: &str, shape: Shape, a: f64, s: f64) -> PlantArgs {
     }
 }
 
-fn run_cached(
+/// The mean of the runs of seeds 1..=`seeds` at one point; its `se` is the seed-to-seed
+/// standard error (one seed: that run's block SE).
+#[allow(clippy::too_many_arguments)]
+fn run_seeds(
     dir: &Path,
     preset: &str,
     shape: Shape,
+    seeds: u64,
     a: f64,
     s: f64,
     f: f64,
     v: f64,
 ) -> Result<Run> {
+    let runs = (1..=seeds)
+        .map(|seed| run_cached(dir, preset, shape, seed, a, s, f, v))
+        .collect::<Result<Vec<_>>>()?;
+    if runs.len() == 1 {
+        return Ok(runs[0]);
+    }
+    let n = runs.len() as f64;
+    let mean = runs.iter().map(|r| r.draught).sum::<f64>() / n;
+    let var = runs.iter().map(|r| (r.draught - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    Ok(Run {
+        draught: mean,
+        se: (var / n).sqrt(),
+        ..runs[0]
+    })
+}
+
+/// One DEM run, read from `dir` when cached there (seed 1 keeps the name it had before
+/// seeds were added).
+#[allow(clippy::too_many_arguments)]
+fn run_cached(
+    dir: &Path,
+    preset: &str,
+    shape: Shape,
+    seed: u64,
+    a: f64,
+    s: f64,
+    f: f64,
+    v: f64,
+) -> Result<Run> {
+    let seed_tag = if seed == 1 {
+        String::new()
+    } else {
+        format!("-seed{seed}")
+    };
     let name = dir.join(format!(
-        "{preset}{}-A{a:.4}-s{s:.3}-f{f}-v{v}.json",
+        "{preset}{}-A{a:.4}-s{s:.3}-f{f}-v{v}{seed_tag}.json",
         shape.tag()
     ));
     if let Ok(t) = std::fs::read_to_string(&name) {
@@ -203,8 +256,14 @@ fn run_cached(
             return Ok(r);
         }
     }
-    tracing::info!("DEM run A = {a} m, s = {s}, {f} Hz, {v} km/h");
-    let p = predict(&plant(preset, shape, a, s), f, v, 1, CALIBRATION_WINDOW_M)?;
+    tracing::info!("DEM run A = {a} m, s = {s}, {f} Hz, {v} km/h, seed {seed}");
+    let p = predict(
+        &plant(preset, shape, a, s, seed),
+        f,
+        v,
+        1,
+        CALIBRATION_WINDOW_M,
+    )?;
     let r = Run {
         amplitude: a,
         scale: s,
@@ -292,10 +351,14 @@ fn shape_error(em: &Emulator, a: f64, s: f64, pts: &[FieldPoint]) -> f64 {
     (r.iter().map(|x| (x - m).powi(2)).sum::<f64>() / r.len() as f64).sqrt()
 }
 
-/// Two stages on grids inside the design box: the amplitude from the shape of the response
-/// (its level removed), then the cohesion scale from the level (mean relative error) at that
-/// amplitude. The amplitude's physical role is the vibration effect; fitted on the level of a
-/// twin that cannot reach the field level, it would only pick whichever value draws most.
+/// Two stages on grids inside the design box: at each cohesion scale the amplitude that fits
+/// the shape of the response (its level removed), then the cohesion scale whose amplitude fits
+/// the level best (mean relative error). The amplitude's physical role is the vibration
+/// effect; fitted on the level of a twin that cannot reach the field level, it would only
+/// pick whichever value draws most. The amplitude is chosen per cohesion scale because the two
+/// interact: an amplitude taken from the shape at another cohesion scale (the global shape
+/// optimum) fits the shape at the chosen one worse (with the coarse-grained dashpot, 10.4 %
+/// instead of 6.3 %).
 fn calibrate(em: &Emulator, pts: &[FieldPoint], ar: (f64, f64), sr: (f64, f64)) -> (f64, f64) {
     let n = 60;
     let grid = |r: (f64, f64), k: usize, log: bool| {
@@ -306,26 +369,19 @@ fn calibrate(em: &Emulator, pts: &[FieldPoint], ar: (f64, f64), sr: (f64, f64)) 
             r.0 + (r.1 - r.0) * t
         }
     };
-    let mut best = (f64::INFINITY, ar.0);
-    for i in 0..=n {
-        for j in 0..=n {
-            let (a, s) = (grid(ar, i, false), grid(sr, j, true));
-            let e = shape_error(em, a, s, pts);
-            if e < best.0 {
-                best = (e, a);
-            }
-        }
-    }
-    let a = best.1;
-    let mut best_s = (f64::INFINITY, sr.0);
-    for j in 0..=n {
-        let s = grid(sr, j, true);
-        let e = mre(em, a, s, pts);
-        if e < best_s.0 {
-            best_s = (e, s);
-        }
-    }
-    (a, best_s.1)
+    let shape_fit = |s: f64| {
+        (0..=n)
+            .map(|i| grid(ar, i, false))
+            .min_by(|&a, &b| shape_error(em, a, s, pts).total_cmp(&shape_error(em, b, s, pts)))
+            .unwrap_or(ar.0)
+    };
+    (0..=n)
+        .map(|j| {
+            let s = grid(sr, j, true);
+            (shape_fit(s), s)
+        })
+        .min_by(|x, y| mre(em, x.0, x.1, pts).total_cmp(&mre(em, y.0, y.1, pts)))
+        .unwrap_or((ar.0, sr.0))
 }
 
 fn heatmap(
@@ -401,10 +457,15 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     // shape are never read for another.
     let preset_spec = dem_core::plant::Preset::from_name(&a.preset)?
         .digging_spec("clay", dem_core::shovel::ShovelSpec::fork());
+    let damping = match preset_spec.materials()?.1.normal {
+        dem_core::contact::NormalModel::Hysteretic(h) => Some(h.damping_factor),
+        _ => None,
+    };
     let shape = Shape {
         dimers: a.dimers.or(preset_spec.dimer_fraction).filter(|d| *d > 0.0),
         tile_length: Some(a.tile_length.unwrap_or(preset_spec.tile_length))
             .filter(|l| (*l - dem_core::digging::DiggingSpec::default().tile_length).abs() > 1e-12),
+        damping: damping.filter(|z| (z - UNSCALED_DAMPING).abs() > 1e-12),
     };
     let ar = range(&a.amplitude, "amplitude")?;
     let sr = range(&a.cohesion_scale, "cohesion scale")?;
@@ -427,7 +488,7 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
         for am in [ar.0, ar.1] {
             for f in [fmin, fmax] {
                 for v in [vmin, vmax] {
-                    runs.push(run_cached(&a.runs, &a.preset, shape, am, s, f, v)?);
+                    runs.push(run_seeds(&a.runs, &a.preset, shape, a.seeds, am, s, f, v)?);
                 }
             }
         }
@@ -452,8 +513,8 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     let mut verified = Vec::new();
     if a.verify {
         for p in &pts {
-            verified.push(run_cached(
-                &a.runs, &a.preset, shape, a_cal, s_cal, p.f, p.v,
+            verified.push(run_seeds(
+                &a.runs, &a.preset, shape, a.seeds, a_cal, s_cal, p.f, p.v,
             )?);
         }
     }
@@ -487,8 +548,12 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     if let Some(l) = a.tile_length {
         flags += &format!(" --tile-length {l}");
     }
+    if a.seeds > 1 {
+        flags += &format!(" --seeds {}", a.seeds);
+    }
     writeln!(md, "Generated by `twin calibrate-field{flags}` from `{}`. Method and the argument for the two free parameters: `twin_node/src/field_cal.rs`.\n", a.field.display())?;
-    writeln!(md, "- DEM runs: {} (2⁴ factorial: amplitude {:.1}–{:.1} mm × cohesion scale {}–{} × {}/{} Hz × {}/{} km/h), cached in `{}`", runs.len(), ar.0 * 1e3, ar.1 * 1e3, sr.0, sr.1, fmin, fmax, vmin, vmax, a.runs.display())?;
+    writeln!(md, "- DEM runs: {} (2⁴ factorial: amplitude {:.1}–{:.1} mm × cohesion scale {}–{} × {}/{} Hz × {}/{} km/h){}, cached in `{}`", runs.len(), ar.0 * 1e3, ar.1 * 1e3, sr.0, sr.1, fmin, fmax, vmin, vmax,
+        if a.seeds > 1 { format!(", each the mean of {} seeds (± is the seed-to-seed SE)", a.seeds) } else { String::new() }, a.runs.display())?;
     writeln!(md, "- Emulator (ln F, main effects + two-factor interactions): R² = {:.3}, RMS error {:.1} % of F", em.r2, em.rmse_log * 100.0)?;
     writeln!(
         md,
@@ -496,7 +561,7 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
         a_cal * 1e3,
         s_cal
     )?;
-    writeln!(md, "- Objective: A from the shape of the response (level removed), then s from the level at that A (`twin_node/src/field_cal.rs`)")?;
+    writeln!(md, "- Objective: at each s the A that fits the shape of the response (level removed), then the s whose A fits the level best (`twin_node/src/field_cal.rs`)")?;
     writeln!(
         md,
         "- Shape error at the optimum (RMS of ln(F_twin/F_field) about its mean): **{:.1} %**",
@@ -585,7 +650,7 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
         )?;
     }
     writeln!(md, "\n## Draught vs speed and frequency\n\n![field](clay_field_contour.svg) ![twin](clay_twin_contour.svg)\n")?;
-    writeln!(md, "## Design runs\n\n| A (mm) | s | f (Hz) | v (km/h) | DEM draught (N) | block SE (N) |\n|---|---|---|---|---|---|")?;
+    writeln!(md, "## Design runs\n\n| A (mm) | s | f (Hz) | v (km/h) | DEM draught (N) | SE (N) |\n|---|---|---|---|---|---|")?;
     for r in &runs {
         writeln!(
             md,
@@ -603,4 +668,59 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     println!("{md}");
     println!("report written to {}", path.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A twin whose level-free response shape depends on A and s only through
+    /// (A − 10 mm) + c (ln s − ln 4): every point of that valley fits the field's shape
+    /// equally, and only the level tells s = 4 apart. Taking A from the global shape optimum
+    /// (any point of the valley) and then s from the level gives a wrong pair; the per-s shape
+    /// fit recovers (10 mm, 4).
+    #[test]
+    fn calibration_recovers_a_twin_whose_shape_optimum_moves_with_the_cohesion_scale() {
+        let ln_f = |a: f64, s: f64, f: f64, v: f64| {
+            // One grid step in s moves the valley by one grid step (0.2 mm) in A.
+            let x = (a * 1e3 - 10.0) + 12.0 / 4f64.ln() * (s.ln() - 4f64.ln());
+            9.0 + 0.02 * a * 1e3 + 0.3 * s.ln() - 0.02 * f
+                + 0.4 * v.ln()
+                + 0.01 * f * x
+                + 0.05 * v.ln() * x
+        };
+        let (ar, sr) = ((0.006, 0.018), (2.0, 8.0));
+        let mut runs = Vec::new();
+        for a in [ar.0, ar.1] {
+            for s in [sr.0, sr.1] {
+                for f in [5.0, 12.5] {
+                    for v in [1.0, 4.0] {
+                        runs.push(Run {
+                            amplitude: a,
+                            scale: s,
+                            f,
+                            v,
+                            draught: ln_f(a, s, f, v).exp(),
+                            se: 0.0,
+                        });
+                    }
+                }
+            }
+        }
+        let em = Emulator::fit(&runs).unwrap();
+        let pts: Vec<FieldPoint> = [5.0, 9.75, 12.5]
+            .iter()
+            .flat_map(|&f| {
+                [1.0, 2.0, 4.0].map(|v| FieldPoint {
+                    f,
+                    v,
+                    draught: ln_f(0.010, 4.0, f, v).exp(),
+                })
+            })
+            .collect();
+        let (a, s) = calibrate(&em, &pts, ar, sr);
+        assert!((a - 0.010).abs() < 1e-4, "A = {a}");
+        assert!((s / 4.0).ln().abs() < 0.03, "s = {s}");
+        assert!(mre(&em, a, s, &pts) < 0.01, "{}", mre(&em, a, s, &pts));
+    }
 }

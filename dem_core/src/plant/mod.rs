@@ -123,9 +123,9 @@ impl Preset {
     /// smallest grain, which sets the time step, large.
     pub fn digging_spec(&self, soil: &str, shovel: ShovelSpec) -> DiggingSpec {
         // The study's EDEM damping factor of the clay's hysteretic contacts: its dashpot makes
-        // the draught rise with speed. It is not coarse-grained: at 20 mm grains 0.5 gives
-        // +100 % from 1 to 4 km/h against the field's +57 %, and 0.25 (0.5 · 10 mm / 20 mm,
-        // the rule that keeps the viscous stress) +43–52 %; see docs/calibration/dashpot.md.
+        // the draught rise with speed. The coarse-graining divides it by the grain-size ratio
+        // (0.25 at 20 mm), which keeps the viscous stress: left at 0.5, the 20 mm twin rose
+        // +100 % from 1 to 4 km/h against the field's +57 % (docs/calibration/dashpot.md).
         let damping = (soil == "clay").then_some(0.5);
         // Calibrated cohesion correction of the coarse twin preset in clay, with its dimers
         // (`docs/calibration/clay.md`); the reference preset is at the calibration radius.
