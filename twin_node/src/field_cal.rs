@@ -263,6 +263,7 @@ fn run_cached(
         v,
         1,
         CALIBRATION_WINDOW_M,
+        dem_core::plant::steady::SteadyOptions::default().warmup_travel_m,
     )?;
     let r = Run {
         amplitude: a,

@@ -25,6 +25,11 @@ pub struct PredictArgs {
     /// `--window 0.6` to reproduce its cached runs below about 1.4 km/h).
     #[arg(long, default_value_t = 0.8)]
     pub window: f64,
+    /// Travel before the window, m: the soil ahead of the tool builds up over it. The default
+    /// 1 m is what the calibration used; at 4 km/h the clay twin's draught is still rising
+    /// then (`docs/calibration/dashpot.md`).
+    #[arg(long, default_value_t = SteadyOptions::default().warmup_travel_m)]
+    pub warmup: f64,
     /// Output: text or json.
     #[arg(long, default_value = "text")]
     pub format: String,
@@ -90,7 +95,11 @@ pub fn predict(
     speed: f64,
     seeds: u64,
     window: f64,
+    warmup: f64,
 ) -> Result<Prediction> {
+    if !(warmup.is_finite() && warmup >= 0.0) {
+        anyhow::bail!("--warmup {warmup} m is not a travel: give a finite distance >= 0 m");
+    }
     let t0 = std::time::Instant::now();
     let sp = Setpoints {
         frequency_hz: frequency,
@@ -99,6 +108,7 @@ pub fn predict(
     .validate()?;
     let opts = SteadyOptions {
         window_travel_m: window,
+        warmup_travel_m: warmup,
         ..SteadyOptions::default()
     };
     let mut runs = Vec::new();
@@ -138,7 +148,7 @@ pub fn predict(
 
 /// `twin predict`.
 pub fn run(a: PredictArgs) -> Result<()> {
-    let p = predict(&a.plant, a.frequency, a.speed, a.seeds, a.window)?;
+    let p = predict(&a.plant, a.frequency, a.speed, a.seeds, a.window, a.warmup)?;
     match a.format.as_str() {
         "json" => println!("{}", serde_json::to_string_pretty(&p)?),
         "text" => {

@@ -344,3 +344,20 @@ fn predict_with_crop_refuses_a_soil_without_plants_and_a_strip_too_narrow() {
         "{err}"
     );
 }
+
+#[test]
+fn predict_refuses_a_warmup_that_is_not_a_travel() {
+    for bad in ["--warmup=-1", "--warmup=NaN", "--warmup=inf"] {
+        let out = twin()
+            .args(["predict", "--frequency", "5", "--speed", "1", bad])
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{bad} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            err.contains("--warmup") && err.contains(">= 0 m"),
+            "{bad}: {err}"
+        );
+    }
+}
