@@ -105,9 +105,8 @@ pub struct DiggingSpec {
     /// keeps the contact mostly plastic (91 % instead of 99.75 % of the impact energy lost)
     /// at a 6 × larger step. The twin preset uses it; the reference preset does not.
     pub min_restitution: Option<f64>,
-    /// Damping factor of the hysteretic normal part at the calibration radius (`None`: as the
-    /// material set), coarse-grained as ζ / k with the law. The study's EDEM setting is 0.5;
-    /// its dashpot is what makes the draught rate-dependent.
+    /// Damping factor of the hysteretic normal part (`None`: as the material set). The
+    /// study's EDEM setting is 0.5; its dashpot is what makes the draught rate-dependent.
     pub hysteretic_damping: Option<f64>,
     /// Multiplier on the soil's cohesion (linear energy density or JKR surface energy) on
     /// top of the coarse-graining rule: the calibrated bulk-strength correction of a preset.

@@ -738,39 +738,6 @@ fn coarse_graining_scales_every_force_by_k_squared() {
         .evaluate(&k2, &pc, &mut ContactHistory::default(), 1e-6)
         .normal;
     assert!(close(f2, kf * kf * f1, 1e-12));
-    // The hysteretic dashpot: ζ / k, so that its force at the dense-flow scaling (lengths and
-    // velocities ∝ k, masses ∝ k³) goes as k², like every other force, and its stress stays.
-    let damped = law(
-        hscm(Some(0.85), 0.5),
-        TangentialModel::None,
-        CohesionModel::None,
-    );
-    let NormalModel::Hysteretic(hb) = damped.coarse_grained(kf).normal else {
-        panic!("hysteretic kept")
-    };
-    assert!(close(hb.damping_factor, 0.5 / kf, 1e-15));
-    let dashpot = |lw: &ContactLaw, k: f64| {
-        let mut kk = kin(k * 1e-5, -0.2 * k);
-        kk.r_eff *= k;
-        kk.m_eff *= k * k * k;
-        let mut still = kk;
-        still.vn = 0.0;
-        let moving = lw
-            .evaluate(&kk, &pc, &mut ContactHistory::default(), 1e-6)
-            .normal;
-        moving
-            - lw.evaluate(&still, &pc, &mut ContactHistory::default(), 1e-6)
-                .normal
-    };
-    let (d1, d2) = (
-        dashpot(&damped, 1.0),
-        dashpot(&damped.coarse_grained(kf), kf),
-    );
-    assert!(
-        d1 > 0.0 && close(d2, kf * kf * d1, 1e-9),
-        "{d2} vs {}",
-        kf * kf * d1
-    );
     // Bonds: S ∝ 1/k, strengths fixed; force at a scaled displacement ∝ k², breakage strain
     // (displacement/size) unchanged.
     let b = crop_bond();

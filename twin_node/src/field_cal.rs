@@ -10,8 +10,7 @@
 //!   the preset; s restores it. It is a property of the preset, not of the soil.
 //!
 //! Everything else is the study's published parameter set (including its hysteretic damping
-//! factor 0.5, which carries the speed dependence; coarse-grained to 0.25 for 20 mm grains,
-//! `contact::scaling`).
+//! factor 0.5, which carries the speed dependence).
 //!
 //! # Method
 //! 1. DEM runs (`twin predict` physics) on a 2⁴ factorial: A × s × frequency × speed at the
@@ -63,8 +62,8 @@ pub struct FieldCalArgs {
     /// Fresh-soil tile length, m (see `twin predict --tile-length`).
     #[arg(long)]
     pub tile_length: Option<f64>,
-    /// Soil packings (seeds 1..=N) averaged at every design and verifying point: the
-    /// dashpot-scaled clay twin's seed-to-seed SD is 20–30 % of the mean.
+    /// Soil packings (seeds 1..=N) averaged at every design and verifying point; a single
+    /// packing's draught is 10–30 % off the mean of many.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=16))]
     pub seeds: u64,
 }
@@ -80,12 +79,12 @@ pub const CALIBRATION_WINDOW_M: f64 = 0.6;
 struct Shape {
     dimers: Option<f64>,
     tile_length: Option<f64>,
-    /// The hysteretic damping ratio the runs use after coarse-graining, where it is not the
-    /// 0.5 of the runs cached before the dashpot was coarse-grained.
+    /// The hysteretic damping ratio the runs use, where it is not the study's 0.5 that the
+    /// cached runs without a `-z` tag have.
     damping: Option<f64>,
 }
 
-/// The effective clay dashpot of the runs cached before its coarse-graining rule.
+/// The clay dashpot of the cached runs without a `-z` tag.
 const UNSCALED_DAMPING: f64 = 0.5;
 
 impl Shape {
@@ -358,8 +357,8 @@ fn shape_error(em: &Emulator, a: f64, s: f64, pts: &[FieldPoint]) -> f64 {
 /// effect; fitted on the level of a twin that cannot reach the field level, it would only
 /// pick whichever value draws most. The amplitude is chosen per cohesion scale because the two
 /// interact: an amplitude taken from the shape at another cohesion scale (the global shape
-/// optimum) fits the shape at the chosen one worse (with the coarse-grained dashpot, 10.4 %
-/// instead of 6.3 %).
+/// optimum) fits the shape at the chosen one worse (in the coarse-grained dashpot trial of
+/// docs/calibration/dashpot.md, 10.4 % instead of 6.3 %).
 fn calibrate(em: &Emulator, pts: &[FieldPoint], ar: (f64, f64), sr: (f64, f64)) -> (f64, f64) {
     let n = 60;
     let grid = |r: (f64, f64), k: usize, log: bool| {

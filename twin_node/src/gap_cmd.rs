@@ -225,16 +225,6 @@ fn run_set(a: &SweepArgs, amp: f64, s: SetPlan) -> Result<()> {
             .digging_spec(&a.plant.soil, a.plant.shovel_spec().unwrap_or_default())
             .base_radius
     });
-    let digging = a
-        .plant
-        .config(
-            dem_core::plant::Setpoints {
-                frequency_hz: 0.0,
-                speed_kmh: 1.0,
-            },
-            dem_core::plant::PlcConfig::default(),
-        )?
-        .digging;
     let config = CacheConfig {
         soil: a.plant.soil.clone(),
         shovel: a.plant.shovel.clone(),
@@ -248,8 +238,17 @@ fn run_set(a: &SweepArgs, amp: f64, s: SetPlan) -> Result<()> {
         base_radius_m: base_radius,
         window_travel_m: a.window,
         kinematics: cache::KINEMATICS_VERSION,
-        soil_shape: cache::soil_shape(&digging),
-        dashpot: Some(cache::dashpot(&digging)?),
+        soil_shape: cache::soil_shape(
+            &a.plant
+                .config(
+                    dem_core::plant::Setpoints {
+                        frequency_hz: 0.0,
+                        speed_kmh: 1.0,
+                    },
+                    dem_core::plant::PlcConfig::default(),
+                )?
+                .digging,
+        ),
     };
     let path = a.out.join(format!("{}.json", s.name));
     let mut c = match RunCache::load(&path) {

@@ -29,8 +29,7 @@ pub struct PlantArgs {
     /// Vibration amplitude at the cutting edge, m (default: the calibrated value).
     #[arg(long)]
     pub amplitude: Option<f64>,
-    /// Damping factor of the clay's hysteretic contacts at the 10 mm calibration radius (the
-    /// study's EDEM value is 0.5); coarse-grained as ζ · 10 mm / base radius (0.25 at 20 mm).
+    /// Damping factor of the clay's hysteretic contacts (the study's EDEM value is 0.5).
     #[arg(long)]
     pub hysteretic_damping: Option<f64>,
     /// Width of the periodic DEM strip, m (default: two tine pitches, 0.2 m); forces scale to
@@ -77,8 +76,8 @@ pub struct PlantArgs {
 }
 
 /// Calibrated vibration amplitude at the cutting edge, m (`docs/calibration/clay.md`: fitted
-/// on the shape of the field response at the calibrated cohesion scale, 4 seeds per point).
-pub const CALIBRATED_AMPLITUDE_M: f64 = 0.0084;
+/// on the shape of the field response, at the low end of the 6–18 mm design range).
+pub const CALIBRATED_AMPLITUDE_M: f64 = 0.006;
 
 impl PlantArgs {
     /// The shovel spec.

@@ -123,9 +123,10 @@ impl Preset {
     /// smallest grain, which sets the time step, large.
     pub fn digging_spec(&self, soil: &str, shovel: ShovelSpec) -> DiggingSpec {
         // The study's EDEM damping factor of the clay's hysteretic contacts: its dashpot makes
-        // the draught rise with speed. The coarse-graining divides it by the grain-size ratio
-        // (0.25 at 20 mm), which keeps the viscous stress: left at 0.5, the 20 mm twin rose
-        // +100 % from 1 to 4 km/h against the field's +57 % (docs/calibration/dashpot.md).
+        // the draught rise with speed. It is not coarse-grained. Dividing it by the grain-size
+        // ratio (0.25 at 20 mm) matched the field after a 1 m warm-up, but after 10–30 m of
+        // travel it drew 1.75–2.2 × the field, against 0.64–0.92 at 0.5
+        // (docs/calibration/dashpot.md).
         let damping = (soil == "clay").then_some(0.5);
         // Calibrated cohesion correction of the coarse twin preset in clay, with its dimers
         // (`docs/calibration/clay.md`); the reference preset is at the calibration radius.

@@ -58,21 +58,6 @@ pub struct CacheConfig {
     /// the dimers have single spheres on a 0.2 m tile.
     #[serde(default = "shape_before_dimers")]
     pub soil_shape: String,
-    /// Damping ratio of the soil's hysteretic dashpot after coarse-graining ([`dashpot`]);
-    /// `None` in caches from before the dashpot was coarse-grained (they ran at 0.5 in clay).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub dashpot: Option<f64>,
-}
-
-/// The damping ratio of a strip's hysteretic dashpot as the runs use it (coarse-grained);
-/// 0 for a soil without one.
-pub fn dashpot(
-    d: &dem_core::digging::DiggingSpec,
-) -> std::result::Result<f64, dem_core::digging::DiggingError> {
-    Ok(match d.materials()?.1.normal {
-        dem_core::contact::NormalModel::Hysteretic(h) => h.damping_factor,
-        _ => 0.0,
-    })
 }
 
 /// The soil shape of a strip as the cache records it, e.g. `dimers 0.80, tile 0.40 m`.

@@ -495,7 +495,6 @@ pub(crate) mod tests {
                 window_travel_m: 0.8,
                 kinematics: crate::gap::cache::KINEMATICS_VERSION,
                 soil_shape: "spheres, tile 0.20 m".into(),
-                dashpot: None,
             },
             runs,
         }

@@ -144,34 +144,21 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
         radius_spread: None,
         effects: None,
     };
-    let digging = pa
-        .config(
+    let current_shape = super::cache::soil_shape(
+        &pa.config(
             Setpoints {
                 frequency_hz: 0.0,
                 speed_kmh: 1.0,
             },
             PlcConfig::default(),
         )?
-        .digging;
-    let current_shape = super::cache::soil_shape(&digging);
+        .digging,
+    );
     if c.soil_shape != current_shape {
         anyhow::bail!(
             "the run cache was made with soil shape '{}' and this twin has '{current_shape}': \
              re-run `twin gap sweep` before `--rerun`",
             c.soil_shape
-        );
-    }
-    let current_dashpot = super::cache::dashpot(&digging)?;
-    if c.dashpot
-        .is_none_or(|z| (z - current_dashpot).abs() > 1e-12)
-    {
-        anyhow::bail!(
-            "the run cache was made with {} and this twin's is {current_dashpot:.3}: \
-             re-run `twin gap sweep` before `--rerun`",
-            c.dashpot.map_or(
-                "the dashpot before its coarse-graining (0.5 in clay)".into(),
-                |z| { format!("hysteretic damping {z:.3}") }
-            )
         );
     }
     let opts = SteadyOptions {
