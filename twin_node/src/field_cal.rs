@@ -73,19 +73,12 @@ pub struct FieldCalArgs {
 /// predict` does not reproduce the cached runs; `--window 0.6` does.
 pub const CALIBRATION_WINDOW_M: f64 = 0.6;
 
-/// The soil's particle shape, tile and dashpot: what the design holds fixed besides the
-/// preset.
+/// The soil's particle shape and tile: what the design holds fixed besides the preset.
 #[derive(Clone, Copy, Debug, Default)]
 struct Shape {
     dimers: Option<f64>,
     tile_length: Option<f64>,
-    /// The hysteretic damping ratio the runs use, where it is not the study's 0.5 that the
-    /// cached runs without a `-z` tag have.
-    damping: Option<f64>,
 }
-
-/// The clay dashpot of the cached runs without a `-z` tag.
-const UNSCALED_DAMPING: f64 = 0.5;
 
 impl Shape {
     /// Part of a cache file name; empty for the default shape (old caches stay valid).
@@ -96,9 +89,6 @@ impl Shape {
         }
         if let Some(l) = self.tile_length {
             t += &format!("-L{l:.2}");
-        }
-        if let Some(z) = self.damping {
-            t += &format!("-z{z:.3}");
         }
         t
     }
@@ -199,82 +189,72 @@ fn plant(preset: &str, shape: Shape, a: f64, s: f64, seed: u64) -> PlantArgs {
     }
 }
 
-/// The mean of the runs of seeds 1..=`seeds` at one point; its `se` is the seed-to-seed
-/// standard error (one seed: that run's block SE).
-#[allow(clippy::too_many_arguments)]
-fn run_seeds(
-    dir: &Path,
-    preset: &str,
+/// The cached DEM runs of one design: where they live and what they hold fixed.
+struct RunCache<'a> {
+    dir: &'a Path,
+    preset: &'a str,
     shape: Shape,
-    seeds: u64,
-    a: f64,
-    s: f64,
-    f: f64,
-    v: f64,
-) -> Result<Run> {
-    let runs = (1..=seeds)
-        .map(|seed| run_cached(dir, preset, shape, seed, a, s, f, v))
-        .collect::<Result<Vec<_>>>()?;
-    if runs.len() == 1 {
-        return Ok(runs[0]);
-    }
-    let n = runs.len() as f64;
-    let mean = runs.iter().map(|r| r.draught).sum::<f64>() / n;
-    let var = runs.iter().map(|r| (r.draught - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    Ok(Run {
-        draught: mean,
-        se: (var / n).sqrt(),
-        ..runs[0]
-    })
 }
 
-/// One DEM run, read from `dir` when cached there (seed 1 keeps the name it had before
-/// seeds were added).
-#[allow(clippy::too_many_arguments)]
-fn run_cached(
-    dir: &Path,
-    preset: &str,
-    shape: Shape,
-    seed: u64,
-    a: f64,
-    s: f64,
-    f: f64,
-    v: f64,
-) -> Result<Run> {
-    let seed_tag = if seed == 1 {
-        String::new()
-    } else {
-        format!("-seed{seed}")
-    };
-    let name = dir.join(format!(
-        "{preset}{}-A{a:.4}-s{s:.3}-f{f}-v{v}{seed_tag}.json",
-        shape.tag()
-    ));
-    if let Ok(t) = std::fs::read_to_string(&name) {
-        if let Ok(r) = serde_json::from_str::<Run>(&t) {
-            return Ok(r);
+impl RunCache<'_> {
+    /// The mean of the runs of seeds 1..=`seeds` at one point; its `se` is the seed-to-seed
+    /// standard error (one seed: that run's block SE).
+    fn mean(&self, seeds: u64, a: f64, s: f64, f: f64, v: f64) -> Result<Run> {
+        let runs = (1..=seeds)
+            .map(|seed| self.run(seed, a, s, f, v))
+            .collect::<Result<Vec<_>>>()?;
+        if runs.len() == 1 {
+            return Ok(runs[0]);
         }
+        let n = runs.len() as f64;
+        let mean = runs.iter().map(|r| r.draught).sum::<f64>() / n;
+        let var = runs.iter().map(|r| (r.draught - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        Ok(Run {
+            draught: mean,
+            se: (var / n).sqrt(),
+            ..runs[0]
+        })
     }
-    tracing::info!("DEM run A = {a} m, s = {s}, {f} Hz, {v} km/h, seed {seed}");
-    let p = predict(
-        &plant(preset, shape, a, s, seed),
-        f,
-        v,
-        1,
-        CALIBRATION_WINDOW_M,
-        dem_core::plant::steady::SteadyOptions::default().warmup_travel_m,
-    )?;
-    let r = Run {
-        amplitude: a,
-        scale: s,
-        f,
-        v,
-        draught: p.draught_n.mean,
-        se: p.runs[0].draught_se_n,
-    };
-    std::fs::create_dir_all(dir)?;
-    std::fs::write(&name, serde_json::to_string_pretty(&r)?)?;
-    Ok(r)
+
+    /// One DEM run, read from the cache when it is there (seed 1 keeps the name it had before
+    /// seeds were added).
+    fn run(&self, seed: u64, a: f64, s: f64, f: f64, v: f64) -> Result<Run> {
+        let seed_tag = if seed == 1 {
+            String::new()
+        } else {
+            format!("-seed{seed}")
+        };
+        let name = self.dir.join(format!(
+            "{}{}-A{a:.4}-s{s:.3}-f{f}-v{v}{seed_tag}.json",
+            self.preset,
+            self.shape.tag()
+        ));
+        if let Ok(t) = std::fs::read_to_string(&name) {
+            if let Ok(r) = serde_json::from_str::<Run>(&t) {
+                return Ok(r);
+            }
+        }
+        tracing::info!("DEM run A = {a} m, s = {s}, {f} Hz, {v} km/h, seed {seed}");
+        let p = predict(
+            &plant(self.preset, self.shape, a, s, seed),
+            f,
+            v,
+            1,
+            CALIBRATION_WINDOW_M,
+            dem_core::plant::steady::SteadyOptions::default().warmup_travel_m,
+        )?;
+        let r = Run {
+            amplitude: a,
+            scale: s,
+            f,
+            v,
+            draught: p.draught_n.mean,
+            se: p.runs[0].draught_se_n,
+        };
+        std::fs::create_dir_all(self.dir)?;
+        std::fs::write(&name, serde_json::to_string_pretty(&r)?)?;
+        Ok(r)
+    }
 }
 
 /// ln F emulator: main effects and two-factor interactions of (A, ln s, f, ln v).
@@ -372,16 +352,18 @@ fn calibrate(em: &Emulator, pts: &[FieldPoint], ar: (f64, f64), sr: (f64, f64)) 
     let shape_fit = |s: f64| {
         (0..=n)
             .map(|i| grid(ar, i, false))
-            .min_by(|&a, &b| shape_error(em, a, s, pts).total_cmp(&shape_error(em, b, s, pts)))
-            .unwrap_or(ar.0)
+            .map(|a| (shape_error(em, a, s, pts), a))
+            .min_by(|x, y| x.0.total_cmp(&y.0))
+            .map_or(ar.0, |(_, a)| a)
     };
     (0..=n)
         .map(|j| {
             let s = grid(sr, j, true);
-            (shape_fit(s), s)
+            let a = shape_fit(s);
+            (mre(em, a, s, pts), a, s)
         })
-        .min_by(|x, y| mre(em, x.0, x.1, pts).total_cmp(&mre(em, y.0, y.1, pts)))
-        .unwrap_or((ar.0, sr.0))
+        .min_by(|x, y| x.0.total_cmp(&y.0))
+        .map_or((ar.0, sr.0), |(_, a, s)| (a, s))
 }
 
 fn heatmap(
@@ -457,15 +439,10 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     // shape are never read for another.
     let preset_spec = dem_core::plant::Preset::from_name(&a.preset)?
         .digging_spec("clay", dem_core::shovel::ShovelSpec::fork());
-    let damping = match preset_spec.materials()?.1.normal {
-        dem_core::contact::NormalModel::Hysteretic(h) => Some(h.damping_factor),
-        _ => None,
-    };
     let shape = Shape {
         dimers: a.dimers.or(preset_spec.dimer_fraction).filter(|d| *d > 0.0),
         tile_length: Some(a.tile_length.unwrap_or(preset_spec.tile_length))
             .filter(|l| (*l - dem_core::digging::DiggingSpec::default().tile_length).abs() > 1e-12),
-        damping: damping.filter(|z| (z - UNSCALED_DAMPING).abs() > 1e-12),
     };
     let ar = range(&a.amplitude, "amplitude")?;
     let sr = range(&a.cohesion_scale, "cohesion scale")?;
@@ -483,12 +460,17 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     };
     let (fmin, fmax) = (fs[0], fs[fs.len() - 1]);
     let (vmin, vmax) = (vs[0], vs[vs.len() - 1]);
+    let cache = RunCache {
+        dir: &a.runs,
+        preset: &a.preset,
+        shape,
+    };
     let mut runs = Vec::new();
     for s in [sr.0, sr.1] {
         for am in [ar.0, ar.1] {
             for f in [fmin, fmax] {
                 for v in [vmin, vmax] {
-                    runs.push(run_seeds(&a.runs, &a.preset, shape, a.seeds, am, s, f, v)?);
+                    runs.push(cache.mean(a.seeds, am, s, f, v)?);
                 }
             }
         }
@@ -513,9 +495,7 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     let mut verified = Vec::new();
     if a.verify {
         for p in &pts {
-            verified.push(run_seeds(
-                &a.runs, &a.preset, shape, a.seeds, a_cal, s_cal, p.f, p.v,
-            )?);
+            verified.push(cache.mean(a.seeds, a_cal, s_cal, p.f, p.v)?);
         }
     }
     std::fs::create_dir_all(&a.out)?;
