@@ -4,6 +4,7 @@
 
 use dem_core::digging::{DiggingSpec, DiggingStrip, FreshSoil, StripCrop};
 use dem_core::plant::effects::{Effects, MeasurementEffects, RollingResistance};
+use dem_core::plant::steady::{run_steady, settle_change, SteadyOptions};
 use dem_core::plant::{Plant, PlantConfig, PlcConfig, Preset, Setpoint, Setpoints};
 use dem_core::shovel::ShovelSpec;
 use dem_core::vibration::ShovelMotion;
@@ -498,4 +499,63 @@ fn a_radius_spread_that_is_not_low_to_high_is_refused_by_name() {
         ..DiggingSpec::default()
     };
     ok.validate().unwrap();
+}
+
+#[test]
+fn a_steady_run_warms_up_until_the_draught_settles_or_its_longest_travel() {
+    let spec = small_spec();
+    let tile = FreshSoil::generate(&spec).unwrap();
+    let fixed = SteadyOptions {
+        max_warmup_travel_m: 0.0,
+        window_travel_m: 0.4,
+        min_window_s: 0.5,
+        min_warmup_s: 0.5,
+        ..SteadyOptions::default()
+    };
+    let r = run_steady(
+        config(spec.clone(), 10.0, 4.0, Effects::default()),
+        tile.clone(),
+        &fixed,
+    )
+    .unwrap();
+    assert!(r.settled && r.warmup_blocks_n.is_empty() && r.settle_change.is_nan());
+    assert!(
+        (r.warmup_travel_m - fixed.durations(4.0).0 * 4.0 / 3.6).abs() < 0.01,
+        "{}",
+        r.warmup_travel_m
+    );
+    // A tolerance no draught meets: the warm-up runs to its longest travel, in whole blocks.
+    let strict = SteadyOptions {
+        max_warmup_travel_m: 2.6,
+        settle_block_m: 0.4,
+        min_settle_block_s: 0.3,
+        settle_blocks: 4,
+        settle_tolerance: 1e-9,
+        ..fixed
+    };
+    let s = run_steady(
+        config(spec.clone(), 10.0, 4.0, Effects::default()),
+        tile.clone(),
+        &strict,
+    )
+    .unwrap();
+    assert!(!s.settled, "{s:?}");
+    assert_eq!(s.warmup_blocks_n.len(), 4, "{:?}", s.warmup_blocks_n);
+    assert!(
+        (s.warmup_travel_m - 2.6).abs() < 0.05,
+        "{}",
+        s.warmup_travel_m
+    );
+    assert!(s.warmup_blocks_n.iter().all(|b| b.is_finite() && *b > 0.0));
+    let c = settle_change(&s.warmup_blocks_n, 4).unwrap();
+    assert_eq!(c, s.settle_change);
+    // A tolerance any draught meets: settled at the first test, after `settle_blocks` blocks.
+    let loose = SteadyOptions {
+        settle_tolerance: 10.0,
+        ..strict
+    };
+    let l = run_steady(config(spec, 10.0, 4.0, Effects::default()), tile, &loose).unwrap();
+    assert!(l.settled && l.warmup_blocks_n.len() == 4, "{l:?}");
+    // The same packing and physics up to the first test: the blocks agree to the bit.
+    assert_eq!(l.warmup_blocks_n, s.warmup_blocks_n);
 }

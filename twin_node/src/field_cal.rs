@@ -66,12 +66,23 @@ pub struct FieldCalArgs {
     /// packing's draught is 10–30 % off the mean of many.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=16))]
     pub seeds: u64,
+    /// Longest warm-up of each run, m (see `twin predict --max-warmup`); runs settled this
+    /// way carry `-settleM` in their names, and 0 reads the fixed-1 m runs of before.
+    #[arg(long, default_value_t = dem_core::plant::steady::SteadyOptions::default().max_warmup_travel_m)]
+    pub max_warmup: f64,
+    /// Travel averaged over per run, m: three fresh-soil tiles, since a settled clay draught
+    /// still wanders by about 7 % from one 0.4 m block to the next. `twin predict --window`
+    /// with the same value (and `--max-warmup`) reproduces a cached run.
+    #[arg(long, default_value_t = CALIBRATION_WINDOW_M)]
+    pub window: f64,
 }
 
-/// Travel averaged over per calibration run, m. Shorter than `twin predict`'s default 0.8 m,
-/// so below about 1.4 km/h (where the 2 s minimum window no longer binds) a plain `twin
-/// predict` does not reproduce the cached runs; `--window 0.6` does.
-pub const CALIBRATION_WINDOW_M: f64 = 0.6;
+/// Travel averaged over per run of the fixed-1 m calibrations of before, m: their cache names
+/// carry no window.
+const FIXED_WARMUP_WINDOW_M: f64 = 0.6;
+
+/// Default travel averaged over per calibration run, m.
+pub const CALIBRATION_WINDOW_M: f64 = 1.2;
 
 /// The soil's particle shape and tile: what the design holds fixed besides the preset.
 #[derive(Clone, Copy, Debug, Default)]
@@ -110,6 +121,28 @@ struct Run {
     v: f64,
     draught: f64,
     se: f64,
+    /// Travel before the window, m (0 in the fixed-1 m runs of before, which did not record it).
+    #[serde(default)]
+    warmup_m: f64,
+    /// Whether the draught had settled before the window.
+    #[serde(default = "settled_by_default")]
+    settled: bool,
+}
+
+impl Run {
+    /// The warm-up for a report: travel, and whether the draught had settled.
+    fn warmup_label(&self) -> String {
+        match (self.warmup_m > 0.0, self.settled) {
+            (false, _) => "1 (fixed)".into(),
+            (true, true) => format!("{:.1}", self.warmup_m),
+            (true, false) => format!("{:.1} (not settled)", self.warmup_m),
+        }
+    }
+}
+
+/// Runs of a fixed warm-up count as settled: they never tested it.
+fn settled_by_default() -> bool {
+    true
 }
 
 fn range(s: &str, what: &str) -> Result<(f64, f64)> {
@@ -194,6 +227,10 @@ struct RunCache<'a> {
     dir: &'a Path,
     preset: &'a str,
     shape: Shape,
+    /// Longest warm-up, m (at or below the shortest: fixed).
+    max_warmup: f64,
+    /// Averaging window, m.
+    window: f64,
 }
 
 impl RunCache<'_> {
@@ -212,6 +249,8 @@ impl RunCache<'_> {
         Ok(Run {
             draught: mean,
             se: (var / n).sqrt(),
+            warmup_m: runs.iter().map(|r| r.warmup_m).sum::<f64>() / n,
+            settled: runs.iter().all(|r| r.settled),
             ..runs[0]
         })
     }
@@ -224,8 +263,17 @@ impl RunCache<'_> {
         } else {
             format!("-seed{seed}")
         };
+        let warm = dem_core::plant::steady::SteadyOptions::default().warmup_travel_m;
+        let mut settle_tag = if self.max_warmup > warm {
+            format!("-settle{:.0}", self.max_warmup)
+        } else {
+            String::new()
+        };
+        if self.window != FIXED_WARMUP_WINDOW_M {
+            settle_tag += &format!("-w{:.2}", self.window);
+        }
         let name = self.dir.join(format!(
-            "{}{}-A{a:.4}-s{s:.3}-f{f}-v{v}{seed_tag}.json",
+            "{}{}{settle_tag}-A{a:.4}-s{s:.3}-f{f}-v{v}{seed_tag}.json",
             self.preset,
             self.shape.tag()
         ));
@@ -240,8 +288,12 @@ impl RunCache<'_> {
             f,
             v,
             1,
-            CALIBRATION_WINDOW_M,
-            dem_core::plant::steady::SteadyOptions::default().warmup_travel_m,
+            &crate::predict::steady_options(
+                self.window,
+                warm,
+                self.max_warmup,
+                dem_core::plant::steady::SteadyOptions::default().settle_tolerance,
+            )?,
         )?;
         let r = Run {
             amplitude: a,
@@ -250,6 +302,8 @@ impl RunCache<'_> {
             v,
             draught: p.draught_n.mean,
             se: p.runs[0].draught_se_n,
+            warmup_m: p.runs[0].warmup_travel_m,
+            settled: p.runs[0].settled,
         };
         std::fs::create_dir_all(self.dir)?;
         std::fs::write(&name, serde_json::to_string_pretty(&r)?)?;
@@ -460,10 +514,20 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     };
     let (fmin, fmax) = (fs[0], fs[fs.len() - 1]);
     let (vmin, vmax) = (vs[0], vs[vs.len() - 1]);
+    // The flags are checked before any cached run is read, not only when a run is made.
+    let o = dem_core::plant::steady::SteadyOptions::default();
+    crate::predict::steady_options(
+        a.window,
+        o.warmup_travel_m,
+        a.max_warmup,
+        o.settle_tolerance,
+    )?;
     let cache = RunCache {
         dir: &a.runs,
         preset: &a.preset,
         shape,
+        max_warmup: a.max_warmup,
+        window: a.window,
     };
     let mut runs = Vec::new();
     for s in [sr.0, sr.1] {
@@ -531,9 +595,23 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     if a.seeds > 1 {
         flags += &format!(" --seeds {}", a.seeds);
     }
+    let default_max = dem_core::plant::steady::SteadyOptions::default().max_warmup_travel_m;
+    if a.max_warmup != default_max {
+        flags += &format!(" --max-warmup {}", a.max_warmup);
+    }
+    if a.window != CALIBRATION_WINDOW_M {
+        flags += &format!(" --window {}", a.window);
+    }
     writeln!(md, "Generated by `twin calibrate-field{flags}` from `{}`. Method and the argument for the two free parameters: `twin_node/src/field_cal.rs`.\n", a.field.display())?;
     writeln!(md, "- DEM runs: {} (2⁴ factorial: amplitude {:.1}–{:.1} mm × cohesion scale {}–{} × {}/{} Hz × {}/{} km/h){}, cached in `{}`", runs.len(), ar.0 * 1e3, ar.1 * 1e3, sr.0, sr.1, fmin, fmax, vmin, vmax,
         if a.seeds > 1 { format!(", each the mean of {} seeds (± is the seed-to-seed SE)", a.seeds) } else { String::new() }, a.runs.display())?;
+    let o = dem_core::plant::steady::SteadyOptions::default();
+    if cache.max_warmup > o.warmup_travel_m {
+        let unsettled = runs.iter().chain(&verified).filter(|r| !r.settled).count();
+        writeln!(md, "- Warm-up: at least {} m of travel, then on in {} m blocks until the mean draught of the last {} blocks' later half is within {:.0} % of their earlier half's, at most {} m; {unsettled} of {} runs had not settled by then", o.warmup_travel_m, o.settle_block_m, o.settle_blocks, o.settle_tolerance * 100.0, cache.max_warmup, runs.len() + verified.len())?;
+    } else {
+        writeln!(md, "- Warm-up: a fixed {} m of travel (short of steady state for the clay twin: `docs/calibration/dashpot.md`)", o.warmup_travel_m)?;
+    }
     writeln!(md, "- Emulator (ln F, main effects + two-factor interactions): R² = {:.3}, RMS error {:.1} % of F", em.r2, em.rmse_log * 100.0)?;
     writeln!(
         md,
@@ -630,17 +708,18 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
         )?;
     }
     writeln!(md, "\n## Draught vs speed and frequency\n\n![field](clay_field_contour.svg) ![twin](clay_twin_contour.svg)\n")?;
-    writeln!(md, "## Design runs\n\n| A (mm) | s | f (Hz) | v (km/h) | DEM draught (N) | SE (N) |\n|---|---|---|---|---|---|")?;
+    writeln!(md, "## Design runs\n\n| A (mm) | s | f (Hz) | v (km/h) | DEM draught (N) | SE (N) | warm-up (m) |\n|---|---|---|---|---|---|---|")?;
     for r in &runs {
         writeln!(
             md,
-            "| {:.1} | {} | {} | {} | {:.0} | {:.0} |",
+            "| {:.1} | {} | {} | {} | {:.0} | {:.0} | {} |",
             r.amplitude * 1e3,
             r.scale,
             r.f,
             r.v,
             r.draught,
-            r.se
+            r.se,
+            r.warmup_label()
         )?;
     }
     let path = a.out.join("clay.md");
@@ -682,6 +761,8 @@ mod tests {
                             v,
                             draught: ln_f(a, s, f, v).exp(),
                             se: 0.0,
+                            warmup_m: 0.0,
+                            settled: true,
                         });
                     }
                 }

@@ -78,6 +78,9 @@ pub struct SweepArgs {
     /// Travel averaged over per run, m.
     #[arg(long, default_value_t = 0.8)]
     pub window: f64,
+    /// Longest warm-up per run, m (see `twin predict --max-warmup`); 0 is a fixed 1 m.
+    #[arg(long, default_value_t = 0.0)]
+    pub max_warmup: f64,
     /// Plan only: list the runs still missing.
     #[arg(long)]
     pub dry_run: bool,
@@ -237,6 +240,7 @@ fn run_set(a: &SweepArgs, amp: f64, s: SetPlan) -> Result<()> {
         restitution_floor: a.plant.restitution_floor,
         base_radius_m: base_radius,
         window_travel_m: a.window,
+        max_warmup_travel_m: a.max_warmup,
         kinematics: cache::KINEMATICS_VERSION,
         soil_shape: cache::soil_shape(
             &a.plant
@@ -282,8 +286,10 @@ fn run_set(a: &SweepArgs, amp: f64, s: SetPlan) -> Result<()> {
     }
     let opts = SteadyOptions {
         window_travel_m: a.window,
+        max_warmup_travel_m: a.max_warmup,
         ..SteadyOptions::default()
     };
+    opts.validate()?;
     for (k, sp) in todo.iter().enumerate() {
         let t0 = std::time::Instant::now();
         let mut pa = a.plant.clone();

@@ -21,15 +21,22 @@ pub struct PredictArgs {
     /// Number of packing seeds (seed, seed+1, ...); the spread is over seeds.
     #[arg(long, default_value_t = 1)]
     pub seeds: u64,
-    /// Travel averaged over per seed, m (`twin calibrate-field` averages over 0.6 m: pass
-    /// `--window 0.6` to reproduce its cached runs below about 1.4 km/h).
+    /// Travel averaged over per seed, m (`twin calibrate-field` averages over 1.2 m: pass
+    /// `--window 1.2` to reproduce its cached runs).
     #[arg(long, default_value_t = 0.8)]
     pub window: f64,
-    /// Travel before the window, m: the soil ahead of the tool builds up over it. The default
-    /// 1 m is what the calibration used; at 4 km/h the clay twin's draught is still rising
-    /// then (`docs/calibration/dashpot.md`).
+    /// Shortest travel before the window, m: the soil ahead of the tool builds up over it.
     #[arg(long, default_value_t = SteadyOptions::default().warmup_travel_m)]
     pub warmup: f64,
+    /// Longest travel before the window, m: past `--warmup` the run goes on until the
+    /// draught has no trend over the last 2.4 m (within 5 %), or this travel. At or below
+    /// `--warmup` the warm-up is fixed at `--warmup` (how the gap caches were made).
+    #[arg(long, default_value_t = SteadyOptions::default().max_warmup_travel_m)]
+    pub max_warmup: f64,
+    /// The settling test's tolerance: the largest relative change between the halves of the
+    /// last 2.4 m that counts as settled.
+    #[arg(long, default_value_t = SteadyOptions::default().settle_tolerance)]
+    pub settle_tolerance: f64,
     /// Output: text or json.
     #[arg(long, default_value = "text")]
     pub format: String,
@@ -88,43 +95,73 @@ pub struct Prediction {
     pub wall_s: f64,
 }
 
+/// The steady-run options of `twin predict`'s flags, each checked under its flag's name.
+pub fn steady_options(
+    window: f64,
+    warmup: f64,
+    max_warmup: f64,
+    settle_tolerance: f64,
+) -> Result<SteadyOptions> {
+    for (flag, m) in [("--warmup", warmup), ("--max-warmup", max_warmup)] {
+        if !(m.is_finite() && m >= 0.0) {
+            anyhow::bail!("{flag} {m} m is not a travel: give a finite distance >= 0 m");
+        }
+    }
+    if !(window.is_finite() && window > 0.0) {
+        anyhow::bail!("--window {window} m is not a travel: give a finite distance > 0 m");
+    }
+    let opts = SteadyOptions {
+        window_travel_m: window,
+        warmup_travel_m: warmup,
+        max_warmup_travel_m: max_warmup,
+        settle_tolerance,
+        ..SteadyOptions::default()
+    };
+    if let Err(e) = opts.validate() {
+        anyhow::bail!("{e} (--settle-tolerance wants a fraction > 0, e.g. 0.05)");
+    }
+    Ok(opts)
+}
+
 /// Runs the prediction (used by `twin predict` and the calibration).
 pub fn predict(
     plant: &PlantArgs,
     frequency: f64,
     speed: f64,
     seeds: u64,
-    window: f64,
-    warmup: f64,
+    opts: &SteadyOptions,
 ) -> Result<Prediction> {
-    if !(warmup.is_finite() && warmup >= 0.0) {
-        anyhow::bail!("--warmup {warmup} m is not a travel: give a finite distance >= 0 m");
-    }
     let t0 = std::time::Instant::now();
     let sp = Setpoints {
         frequency_hz: frequency,
         speed_kmh: speed,
     }
     .validate()?;
-    let opts = SteadyOptions {
-        window_travel_m: window,
-        warmup_travel_m: warmup,
-        ..SteadyOptions::default()
-    };
     let mut runs = Vec::new();
     for k in 0..seeds.max(1) {
         let mut p = plant.clone();
         p.seed = plant.seed + k;
         let cfg = p.config(sp, PlcConfig::default())?;
         let tile = build_tile(&cfg)?;
-        let r = run_steady(cfg, tile, &opts)?;
+        let r = run_steady(cfg, tile, opts)?;
         tracing::info!(
-            "seed {}: draught {:.0} N ± {:.0} (block SE), {:.1} s simulated",
+            "seed {}: draught {:.0} N ± {:.0} (block SE), {:.1} s simulated, warm-up {:.1} m{}",
             p.seed,
             r.hitch_n,
             r.draught_se_n,
-            r.sim_time_s
+            r.sim_time_s,
+            r.warmup_travel_m,
+            if r.settled { "" } else { " (not settled)" }
         );
+        if !r.settled {
+            tracing::warn!(
+                "seed {}: the draught still changed by {:+.1} % over the last settling blocks \
+                 at the longest warm-up ({} m): raise --max-warmup for a steady mean",
+                p.seed,
+                100.0 * r.settle_change,
+                opts.max_warmup_travel_m
+            );
+        }
         runs.push(r);
     }
     let pick = |f: fn(&SteadyResult) -> f64| spread(&runs.iter().map(f).collect::<Vec<_>>());
@@ -148,7 +185,8 @@ pub fn predict(
 
 /// `twin predict`.
 pub fn run(a: PredictArgs) -> Result<()> {
-    let p = predict(&a.plant, a.frequency, a.speed, a.seeds, a.window, a.warmup)?;
+    let opts = steady_options(a.window, a.warmup, a.max_warmup, a.settle_tolerance)?;
+    let p = predict(&a.plant, a.frequency, a.speed, a.seeds, &opts)?;
     match a.format.as_str() {
         "json" => println!("{}", serde_json::to_string_pretty(&p)?),
         "text" => {
@@ -187,6 +225,21 @@ pub fn run(a: PredictArgs) -> Result<()> {
                 }
             }
             println!("  density behind  {} kg/m³", pm(p.bulk_density_behind, 0));
+            let unsettled = p.runs.iter().filter(|r| !r.settled).count();
+            let warm: Vec<String> = p
+                .runs
+                .iter()
+                .map(|r| format!("{:.1}", r.warmup_travel_m))
+                .collect();
+            println!(
+                "  warm-up         {} m{}",
+                warm.join(", "),
+                if unsettled > 0 {
+                    format!(" ({unsettled} run(s) not settled: raise --max-warmup)")
+                } else {
+                    String::new()
+                }
+            );
             println!("  ({:.0} s wall)", p.wall_s);
         }
         other => anyhow::bail!("unknown format '{other}': use text or json"),

@@ -347,7 +347,13 @@ fn predict_with_crop_refuses_a_soil_without_plants_and_a_strip_too_narrow() {
 
 #[test]
 fn predict_refuses_a_warmup_that_is_not_a_travel() {
-    for bad in ["--warmup=-1", "--warmup=NaN", "--warmup=inf"] {
+    for bad in [
+        "--warmup=-1",
+        "--warmup=NaN",
+        "--warmup=inf",
+        "--max-warmup=-3",
+        "--max-warmup=NaN",
+    ] {
         let out = twin()
             .args(["predict", "--frequency", "5", "--speed", "1", bad])
             .output()
@@ -355,9 +361,20 @@ fn predict_refuses_a_warmup_that_is_not_a_travel() {
         assert!(!out.status.success(), "{bad} succeeded");
         let err = String::from_utf8_lossy(&out.stderr).into_owned();
         assert!(!err.contains("panicked"), "{err}");
+        let flag = bad.split('=').next().unwrap();
+        assert!(err.contains(flag) && err.contains(">= 0 m"), "{bad}: {err}");
+    }
+    for bad in ["--settle-tolerance=0", "--settle-tolerance=NaN"] {
+        let out = twin()
+            .args(["predict", "--frequency", "5", "--speed", "1", bad])
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{bad} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
         assert!(
-            err.contains("--warmup") && err.contains(">= 0 m"),
+            err.contains("settle_tolerance") && err.contains("--settle-tolerance"),
             "{bad}: {err}"
         );
+        assert!(!err.contains("panicked"), "{err}");
     }
 }

@@ -49,6 +49,10 @@ pub struct CacheConfig {
     pub base_radius_m: f64,
     /// Averaging window, m of travel.
     pub window_travel_m: f64,
+    /// Longest warm-up, m of travel (`SteadyOptions::max_warmup_travel_m`); 0, as in the
+    /// caches from before the settling test, is a fixed 1 m.
+    #[serde(default)]
+    pub max_warmup_travel_m: f64,
     /// Version of the vibration kinematics the runs used: 1 had the swing about the pin
     /// cancel the strike at the cutting edge, 2 (current) has them add up
     /// ([`KINEMATICS_VERSION`]).

@@ -493,6 +493,7 @@ pub(crate) mod tests {
                 restitution_floor: None,
                 base_radius_m: 0.02,
                 window_travel_m: 0.8,
+                max_warmup_travel_m: 0.0,
                 kinematics: crate::gap::cache::KINEMATICS_VERSION,
                 soil_shape: "spheres, tile 0.20 m".into(),
             },

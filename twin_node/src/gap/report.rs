@@ -163,6 +163,7 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
     }
     let opts = SteadyOptions {
         window_travel_m: c.window_travel_m,
+        max_warmup_travel_m: c.max_warmup_travel_m,
         ..SteadyOptions::default()
     };
     let dem_acting = d.chosen.iter().any(|e| e.part() == "DEM");
