@@ -75,6 +75,10 @@ pub struct FieldCalArgs {
     /// with the same value (and `--max-warmup`) reproduces a cached run.
     #[arg(long, default_value_t = CALIBRATION_WINDOW_M)]
     pub window: f64,
+    /// Never run the DEM: a run missing from `--runs` is an error naming it (regenerates the
+    /// report from the cache).
+    #[arg(long)]
+    pub cached_only: bool,
 }
 
 /// Travel averaged over per run of the fixed-1 m calibrations of before, m: their cache names
@@ -231,6 +235,8 @@ struct RunCache<'a> {
     max_warmup: f64,
     /// Averaging window, m.
     window: f64,
+    /// A missing run is an error, not a DEM run.
+    cached_only: bool,
 }
 
 impl RunCache<'_> {
@@ -277,10 +283,25 @@ impl RunCache<'_> {
             self.preset,
             self.shape.tag()
         ));
-        if let Ok(t) = std::fs::read_to_string(&name) {
-            if let Ok(r) = serde_json::from_str::<Run>(&t) {
-                return Ok(r);
+        // A cached run that does not parse is refused, not silently recomputed over.
+        match std::fs::read_to_string(&name) {
+            Ok(t) => {
+                return serde_json::from_str::<Run>(&t).with_context(|| {
+                    format!(
+                        "cached run {} is not a run: delete it to run it again",
+                        name.display()
+                    )
+                })
             }
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(e).with_context(|| format!("reading cached run {}", name.display()))
+            }
+            Err(_) if self.cached_only => bail!(
+                "--cached-only: run {} is not in the cache; drop --cached-only to run the DEM \
+                 (or check --runs, --seeds, --max-warmup and --window)",
+                name.display()
+            ),
+            Err(_) => {}
         }
         tracing::info!("DEM run A = {a} m, s = {s}, {f} Hz, {v} km/h, seed {seed}");
         let p = predict(
@@ -528,6 +549,7 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
         shape,
         max_warmup: a.max_warmup,
         window: a.window,
+        cached_only: a.cached_only,
     };
     let mut runs = Vec::new();
     for s in [sr.0, sr.1] {
@@ -681,6 +703,32 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
             md,
             "\nMean relative error of the verifying DEM runs: **{:.1} %**.",
             dem_err.iter().sum::<f64>() / dem_err.len() as f64 * 100.0
+        )?;
+    }
+    // How sharply the data pin the amplitude: a flat shape error over A means A is not
+    // identified and its choice should not be read as a measurement.
+    writeln!(md, "\n## Amplitude profile at s = {s_cal:.2} (emulator)\n")?;
+    writeln!(
+        md,
+        "| A (mm) | shape error | MRE | twin / field | frequency effect at {vmin} / {vmax} km/h |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|")?;
+    for k in 0..=4 {
+        let am = ar.0 + (ar.1 - ar.0) * k as f64 / 4.0;
+        let lvl = pts
+            .iter()
+            .map(|p| em.predict(am, s_cal, p.f, p.v) / p.draught)
+            .sum::<f64>()
+            / pts.len() as f64;
+        let fe = |v: f64| em.predict(am, s_cal, fmax, v) / em.predict(am, s_cal, fmin, v) - 1.0;
+        writeln!(
+            md,
+            "| {:.1} | {:.1} % | {:.1} % | {lvl:.2} | {:+.0} / {:+.0} % |",
+            am * 1e3,
+            shape_error(&em, am, s_cal, &pts) * 100.0,
+            mre(&em, am, s_cal, &pts) * 100.0,
+            fe(vmin) * 100.0,
+            fe(vmax) * 100.0
         )?;
     }
     writeln!(

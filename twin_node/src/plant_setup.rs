@@ -75,8 +75,10 @@ pub struct PlantArgs {
     pub radius_spread: Option<String>,
 }
 
-/// Calibrated vibration amplitude at the cutting edge, m (`docs/calibration/clay.md`: fitted
-/// on the shape of the field response, at the low end of the 6–18 mm design range).
+/// Vibration amplitude at the cutting edge, m. The clay calibration fits it to the shape of the
+/// field response, which hardly depends on it (`docs/calibration/warm-up.md`): the fixed-warm-up
+/// fit gave 6 mm, the settled one 18 mm (above the spec's plausible ~15 mm) at a shape error only
+/// 1.4 points lower and a level error 12 points higher, so the product keeps 6 mm.
 pub const CALIBRATED_AMPLITUDE_M: f64 = 0.006;
 
 impl PlantArgs {

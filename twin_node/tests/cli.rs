@@ -378,3 +378,42 @@ fn predict_refuses_a_warmup_that_is_not_a_travel() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+/// The shipped clay calibration report is what its shipped cache gives: the fit, the holdouts
+/// and the profile come back byte for byte without a DEM run.
+#[test]
+fn calibrate_field_regenerates_the_shipped_report_from_its_cache() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let dir = std::env::temp_dir().join(format!("twin-cal-{}", std::process::id()));
+    succeed(
+        twin()
+            .current_dir(&root)
+            .args([
+                "calibrate-field",
+                "--verify",
+                "--seeds",
+                "3",
+                "--cached-only",
+            ])
+            .arg("--out")
+            .arg(&dir),
+    );
+    let made = std::fs::read_to_string(dir.join("clay.md")).unwrap();
+    let shipped = std::fs::read_to_string(root.join("docs/calibration/clay.md")).unwrap();
+    assert!(made == shipped, "regenerated report differs:\n{made}");
+    assert!(dir.join("clay_twin_contour.svg").exists());
+    // A run the cache lacks is named, not run.
+    let out = twin()
+        .current_dir(&root)
+        .args(["calibrate-field", "--seeds", "4", "--cached-only"])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("not in the cache") && err.contains("-seed4.json"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
