@@ -347,12 +347,15 @@ fn predict_with_crop_refuses_a_soil_without_plants_and_a_strip_too_narrow() {
 
 #[test]
 fn predict_refuses_a_warmup_that_is_not_a_travel() {
-    for bad in [
-        "--warmup=-1",
-        "--warmup=NaN",
-        "--warmup=inf",
-        "--max-warmup=-3",
-        "--max-warmup=NaN",
+    // Each bad value, and what its error must say besides the flag.
+    for (bad, says) in [
+        ("--warmup=-1", ">= 0 m"),
+        ("--warmup=NaN", ">= 0 m"),
+        ("--warmup=inf", ">= 0 m"),
+        ("--max-warmup=-3", ">= 0 m"),
+        ("--max-warmup=NaN", ">= 0 m"),
+        ("--settle-tolerance=0", "settle_tolerance"),
+        ("--settle-tolerance=NaN", "settle_tolerance"),
     ] {
         let out = twin()
             .args(["predict", "--frequency", "5", "--speed", "1", bad])
@@ -362,20 +365,7 @@ fn predict_refuses_a_warmup_that_is_not_a_travel() {
         let err = String::from_utf8_lossy(&out.stderr).into_owned();
         assert!(!err.contains("panicked"), "{err}");
         let flag = bad.split('=').next().unwrap();
-        assert!(err.contains(flag) && err.contains(">= 0 m"), "{bad}: {err}");
-    }
-    for bad in ["--settle-tolerance=0", "--settle-tolerance=NaN"] {
-        let out = twin()
-            .args(["predict", "--frequency", "5", "--speed", "1", bad])
-            .output()
-            .unwrap();
-        assert!(!out.status.success(), "{bad} succeeded");
-        let err = String::from_utf8_lossy(&out.stderr).into_owned();
-        assert!(
-            err.contains("settle_tolerance") && err.contains("--settle-tolerance"),
-            "{bad}: {err}"
-        );
-        assert!(!err.contains("panicked"), "{err}");
+        assert!(err.contains(flag) && err.contains(says), "{bad}: {err}");
     }
 }
 
