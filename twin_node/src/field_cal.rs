@@ -13,9 +13,12 @@
 //! factor 0.5, which carries the speed dependence).
 //!
 //! # Method
-//! 1. DEM runs (`twin predict` physics) on a 2⁴ factorial: A × s × frequency × speed at the
-//!    corners of the field grid (cached as JSON in `--runs`).
-//! 2. Emulator: ln F regressed on A, ln s, f, ln v and their two-factor interactions.
+//! 1. DEM runs (`twin predict` physics) on a 2³ × 3 factorial: A × s × frequency at the
+//!    corners of the field grid × the field's three speeds (cached as JSON in `--runs`;
+//!    `--speed-levels 2` gives the 2⁴ corners of before).
+//! 2. Emulator: ln F regressed on A, ln s, f, ln v, their two-factor interactions and, with
+//!    three speeds, (ln v)²: the settled twin's speed response is convex, steepest where the
+//!    velocity ratio 2πfA/v passes 1 (`docs/calibration/warm-up.md`).
 //! 3. Inside the design box (no extrapolation): at each s, the A that fits the shape of the
 //!    response (the spread of ln(F_twin/F_field) about its mean, so the level does not count);
 //!    then the s whose A fits the level (mean relative error) best; leave-one-frequency-out
@@ -75,6 +78,10 @@ pub struct FieldCalArgs {
     /// with the same value (and `--max-warmup`) reproduces a cached run.
     #[arg(long, default_value_t = CALIBRATION_WINDOW_M)]
     pub window: f64,
+    /// Speed levels of the design: 3 (the field's lowest, middle and highest speed, and a
+    /// curved speed response in the emulator) or 2 (lowest and highest).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub speed_levels: u8,
     /// Never run the DEM: a run missing from `--runs` is an error naming it (regenerates the
     /// report from the cache).
     #[arg(long)]
@@ -286,12 +293,21 @@ impl RunCache<'_> {
         // A cached run that does not parse is refused, not silently recomputed over.
         match std::fs::read_to_string(&name) {
             Ok(t) => {
-                return serde_json::from_str::<Run>(&t).with_context(|| {
-                    format!(
-                        "cached run {} is not a run: delete it to run it again",
-                        name.display()
-                    )
-                })
+                // The name matched to its rounding: the design point is the one asked for.
+                return serde_json::from_str::<Run>(&t)
+                    .map(|r| Run {
+                        amplitude: a,
+                        scale: s,
+                        f,
+                        v,
+                        ..r
+                    })
+                    .with_context(|| {
+                        format!(
+                            "cached run {} is not a run: delete it to run it again",
+                            name.display()
+                        )
+                    });
             }
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
                 return Err(e).with_context(|| format!("reading cached run {}", name.display()))
@@ -332,14 +348,16 @@ impl RunCache<'_> {
     }
 }
 
-/// ln F emulator: main effects and two-factor interactions of (A, ln s, f, ln v).
+/// ln F emulator: main effects and two-factor interactions of (A, ln s, f, ln v), and
+/// (ln v)² when the design has a middle speed.
 struct Emulator {
     beta: DVector<f64>,
     r2: f64,
     rmse_log: f64,
+    curved_speed: bool,
 }
 
-fn features(a: f64, s: f64, f: f64, v: f64) -> Vec<f64> {
+fn features(a: f64, s: f64, f: f64, v: f64, curved_speed: bool) -> Vec<f64> {
     let x = [a * 1000.0, s.ln(), f, v.ln()];
     let mut out = vec![1.0];
     out.extend_from_slice(&x);
@@ -348,18 +366,26 @@ fn features(a: f64, s: f64, f: f64, v: f64) -> Vec<f64> {
             out.push(x[i] * x[j]);
         }
     }
+    if curved_speed {
+        out.push(x[3] * x[3]);
+    }
     out
 }
 
 impl Emulator {
+    /// Least-squares fit, with (ln v)² when `runs` hold three speeds or more.
     fn fit(runs: &[Run]) -> Result<Self> {
-        let p = features(1.0, 1.0, 1.0, 1.0).len();
+        let mut speeds: Vec<f64> = runs.iter().map(|r| r.v).collect();
+        speeds.sort_by(f64::total_cmp);
+        speeds.dedup();
+        let curved_speed = speeds.len() > 2;
+        let p = features(1.0, 1.0, 1.0, 1.0, curved_speed).len();
         if runs.len() <= p {
             bail!("{} runs cannot fit a {p}-term emulator", runs.len());
         }
         let x = DMatrix::from_fn(runs.len(), p, |i, j| {
             let r = &runs[i];
-            features(r.amplitude, r.scale, r.f, r.v)[j]
+            features(r.amplitude, r.scale, r.f, r.v, curved_speed)[j]
         });
         let y = DVector::from_iterator(runs.len(), runs.iter().map(|r| r.draught.max(1.0).ln()));
         let beta = x
@@ -375,11 +401,12 @@ impl Emulator {
             beta,
             r2: 1.0 - ss_res / ss_tot,
             rmse_log: (ss_res / runs.len() as f64).sqrt(),
+            curved_speed,
         })
     }
 
     fn predict(&self, a: f64, s: f64, f: f64, v: f64) -> f64 {
-        let x = features(a, s, f, v);
+        let x = features(a, s, f, v, self.curved_speed);
         x.iter()
             .zip(self.beta.iter())
             .map(|(x, b)| x * b)
@@ -535,6 +562,24 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     };
     let (fmin, fmax) = (fs[0], fs[fs.len() - 1]);
     let (vmin, vmax) = (vs[0], vs[vs.len() - 1]);
+    let design_speeds = match a.speed_levels {
+        2 => vec![vmin, vmax],
+        _ if vs.len() < 3 => bail!(
+            "{} has {} speed(s); a 3-level design needs 3: use --speed-levels 2",
+            a.field.display(),
+            vs.len()
+        ),
+        // The field speed nearest the design's log-centre.
+        _ => {
+            let centre = (vmin * vmax).sqrt().ln();
+            let mid = vs[1..vs.len() - 1]
+                .iter()
+                .copied()
+                .min_by(|x, y| (x.ln() - centre).abs().total_cmp(&(y.ln() - centre).abs()))
+                .unwrap_or(vmin);
+            vec![vmin, mid, vmax]
+        }
+    };
     // The flags are checked before any cached run is read, not only when a run is made.
     let o = dem_core::plant::steady::SteadyOptions::default();
     crate::predict::steady_options(
@@ -555,7 +600,7 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     for s in [sr.0, sr.1] {
         for am in [ar.0, ar.1] {
             for f in [fmin, fmax] {
-                for v in [vmin, vmax] {
+                for &v in &design_speeds {
                     runs.push(cache.mean(a.seeds, am, s, f, v)?);
                 }
             }
@@ -617,6 +662,9 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     if a.seeds > 1 {
         flags += &format!(" --seeds {}", a.seeds);
     }
+    if a.speed_levels != 3 {
+        flags += &format!(" --speed-levels {}", a.speed_levels);
+    }
     let default_max = dem_core::plant::steady::SteadyOptions::default().max_warmup_travel_m;
     if a.max_warmup != default_max {
         flags += &format!(" --max-warmup {}", a.max_warmup);
@@ -625,7 +673,12 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
         flags += &format!(" --window {}", a.window);
     }
     writeln!(md, "Generated by `twin calibrate-field{flags}` from `{}`. Method and the argument for the two free parameters: `twin_node/src/field_cal.rs`.\n", a.field.display())?;
-    writeln!(md, "- DEM runs: {} (2⁴ factorial: amplitude {:.1}–{:.1} mm × cohesion scale {}–{} × {}/{} Hz × {}/{} km/h){}, cached in `{}`", runs.len(), ar.0 * 1e3, ar.1 * 1e3, sr.0, sr.1, fmin, fmax, vmin, vmax,
+    let speeds = design_speeds
+        .iter()
+        .map(|v| v.to_string())
+        .collect::<Vec<_>>()
+        .join("/");
+    writeln!(md, "- DEM runs: {} ({} factorial: amplitude {:.1}–{:.1} mm × cohesion scale {}–{} × {}/{} Hz × {speeds} km/h){}, cached in `{}`", runs.len(), if design_speeds.len() > 2 { "2³ × 3" } else { "2⁴" }, ar.0 * 1e3, ar.1 * 1e3, sr.0, sr.1, fmin, fmax,
         if a.seeds > 1 { format!(", each the mean of {} seeds (± is the seed-to-seed SE)", a.seeds) } else { String::new() }, a.runs.display())?;
     let o = dem_core::plant::steady::SteadyOptions::default();
     if cache.max_warmup > o.warmup_travel_m {
@@ -634,7 +687,7 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     } else {
         writeln!(md, "- Warm-up: a fixed {} m of travel (short of steady state for the clay twin: `docs/calibration/dashpot.md`)", o.warmup_travel_m)?;
     }
-    writeln!(md, "- Emulator (ln F, main effects + two-factor interactions): R² = {:.3}, RMS error {:.1} % of F", em.r2, em.rmse_log * 100.0)?;
+    writeln!(md, "- Emulator (ln F, main effects + two-factor interactions{}): R² = {:.3}, RMS error {:.1} % of F", if em.curved_speed { " + (ln v)²" } else { "" }, em.r2, em.rmse_log * 100.0)?;
     writeln!(
         md,
         "- **Calibrated: amplitude A = {:.2} mm, cohesion scale s = {:.2}**",
@@ -781,6 +834,31 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
 mod tests {
     use super::*;
 
+    /// Noise-free runs of `ln_f` on the full factorial of A 6/18 mm × s 2/8 × 5/12.5 Hz ×
+    /// `speeds`.
+    fn factorial(ln_f: impl Fn(f64, f64, f64, f64) -> f64, speeds: &[f64]) -> Vec<Run> {
+        let mut runs = Vec::new();
+        for a in [0.006, 0.018] {
+            for s in [2.0, 8.0] {
+                for f in [5.0, 12.5] {
+                    for &v in speeds {
+                        runs.push(Run {
+                            amplitude: a,
+                            scale: s,
+                            f,
+                            v,
+                            draught: ln_f(a, s, f, v).exp(),
+                            se: 0.0,
+                            warmup_m: 0.0,
+                            settled: true,
+                        });
+                    }
+                }
+            }
+        }
+        runs
+    }
+
     /// A twin whose level-free response shape depends on A and s only through
     /// (A − 10 mm) + c (ln s − ln 4): every point of that valley fits the field's shape
     /// equally, and only the level tells s = 4 apart. Taking A from the global shape optimum
@@ -797,26 +875,7 @@ mod tests {
                 + 0.05 * v.ln() * x
         };
         let (ar, sr) = ((0.006, 0.018), (2.0, 8.0));
-        let mut runs = Vec::new();
-        for a in [ar.0, ar.1] {
-            for s in [sr.0, sr.1] {
-                for f in [5.0, 12.5] {
-                    for v in [1.0, 4.0] {
-                        runs.push(Run {
-                            amplitude: a,
-                            scale: s,
-                            f,
-                            v,
-                            draught: ln_f(a, s, f, v).exp(),
-                            se: 0.0,
-                            warmup_m: 0.0,
-                            settled: true,
-                        });
-                    }
-                }
-            }
-        }
-        let em = Emulator::fit(&runs).unwrap();
+        let em = Emulator::fit(&factorial(ln_f, &[1.0, 4.0])).unwrap();
         let pts: Vec<FieldPoint> = [5.0, 9.75, 12.5]
             .iter()
             .flat_map(|&f| {
@@ -831,5 +890,26 @@ mod tests {
         assert!((a - 0.010).abs() < 1e-4, "A = {a}");
         assert!((s / 4.0).ln().abs() < 0.03, "s = {s}");
         assert!(mre(&em, a, s, &pts) < 0.01, "{}", mre(&em, a, s, &pts));
+    }
+
+    /// A response whose ln F is quadratic in ln v: the emulator on three speeds reproduces the
+    /// middle speed; the one on the two end speeds, a straight line in ln v, misses it by the
+    /// curvature.
+    #[test]
+    fn a_middle_speed_lets_the_emulator_follow_a_convex_speed_response() {
+        let ln_f = |a: f64, s: f64, f: f64, v: f64| {
+            9.0 - 0.01 * a * 1e3 + 0.3 * s.ln() - 0.02 * f + 0.2 * v.ln() + 0.3 * v.ln().powi(2)
+        };
+        let design = |speeds: &[f64]| factorial(ln_f, speeds);
+        let truth = ln_f(0.012, 4.0, 9.75, 2.0).exp();
+        let curved = Emulator::fit(&design(&[1.0, 2.0, 4.0])).unwrap();
+        assert!(curved.curved_speed);
+        let rel = |e: &Emulator| (e.predict(0.012, 4.0, 9.75, 2.0) - truth) / truth;
+        assert!(rel(&curved).abs() < 1e-9, "{}", rel(&curved));
+        // The chord in ln v between 1 and 4 km/h overshoots the convex curve at 2 km/h by
+        // 0.3 (ln 2)² in ln F.
+        let straight = Emulator::fit(&design(&[1.0, 4.0])).unwrap();
+        assert!(!straight.curved_speed);
+        assert!((rel(&straight) - (0.3 * 2f64.ln().powi(2)).exp_m1()).abs() < 1e-6);
     }
 }
