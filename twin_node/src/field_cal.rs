@@ -17,8 +17,8 @@
 //!    corners of the field grid × the field's three speeds (cached as JSON in `--runs`;
 //!    `--speed-levels 2` gives the 2⁴ corners of before).
 //! 2. Emulator: ln F regressed on A, ln s, f, ln v, their two-factor interactions and, with
-//!    three speeds, (ln v)²: the settled twin's speed response is convex, steepest where the
-//!    velocity ratio 2πfA/v passes 1 (`docs/calibration/warm-up.md`).
+//!    three speeds, (ln v)²: at a large amplitude and cohesion scale the settled twin's speed
+//!    response is convex (`docs/calibration/warm-up.md`), which two speeds cannot show.
 //! 3. Inside the design box (no extrapolation): at each s, the A that fits the shape of the
 //!    response (the spread of ln(F_twin/F_field) about its mean, so the level does not count);
 //!    then the s whose A fits the level (mean relative error) best; leave-one-frequency-out
@@ -238,10 +238,8 @@ struct RunCache<'a> {
     dir: &'a Path,
     preset: &'a str,
     shape: Shape,
-    /// Longest warm-up, m (at or below the shortest: fixed).
-    max_warmup: f64,
-    /// Averaging window, m.
-    window: f64,
+    /// How every run warms up and averages (checked once, before any run is read).
+    opts: dem_core::plant::steady::SteadyOptions,
     /// A missing run is an error, not a DEM run.
     cached_only: bool,
 }
@@ -276,14 +274,13 @@ impl RunCache<'_> {
         } else {
             format!("-seed{seed}")
         };
-        let warm = dem_core::plant::steady::SteadyOptions::default().warmup_travel_m;
-        let mut settle_tag = if self.max_warmup > warm {
-            format!("-settle{:.0}", self.max_warmup)
+        let mut settle_tag = if self.opts.settles() {
+            format!("-settle{:.0}", self.opts.max_warmup_travel_m)
         } else {
             String::new()
         };
-        if self.window != FIXED_WARMUP_WINDOW_M {
-            settle_tag += &format!("-w{:.2}", self.window);
+        if self.opts.window_travel_m != FIXED_WARMUP_WINDOW_M {
+            settle_tag += &format!("-w{:.2}", self.opts.window_travel_m);
         }
         let name = self.dir.join(format!(
             "{}{}{settle_tag}-A{a:.4}-s{s:.3}-f{f}-v{v}{seed_tag}.json",
@@ -325,12 +322,7 @@ impl RunCache<'_> {
             f,
             v,
             1,
-            &crate::predict::steady_options(
-                self.window,
-                warm,
-                self.max_warmup,
-                dem_core::plant::steady::SteadyOptions::default().settle_tolerance,
-            )?,
+            &self.opts,
         )?;
         let r = Run {
             amplitude: a,
@@ -580,20 +572,17 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
             vec![vmin, mid, vmax]
         }
     };
-    // The flags are checked before any cached run is read, not only when a run is made.
     let o = dem_core::plant::steady::SteadyOptions::default();
-    crate::predict::steady_options(
-        a.window,
-        o.warmup_travel_m,
-        a.max_warmup,
-        o.settle_tolerance,
-    )?;
     let cache = RunCache {
         dir: &a.runs,
         preset: &a.preset,
         shape,
-        max_warmup: a.max_warmup,
-        window: a.window,
+        opts: crate::predict::steady_options(
+            a.window,
+            o.warmup_travel_m,
+            a.max_warmup,
+            o.settle_tolerance,
+        )?,
         cached_only: a.cached_only,
     };
     let mut runs = Vec::new();
@@ -680,10 +669,10 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
         .join("/");
     writeln!(md, "- DEM runs: {} ({} factorial: amplitude {:.1}–{:.1} mm × cohesion scale {}–{} × {}/{} Hz × {speeds} km/h){}, cached in `{}`", runs.len(), if design_speeds.len() > 2 { "2³ × 3" } else { "2⁴" }, ar.0 * 1e3, ar.1 * 1e3, sr.0, sr.1, fmin, fmax,
         if a.seeds > 1 { format!(", each the mean of {} seeds (± is the seed-to-seed SE)", a.seeds) } else { String::new() }, a.runs.display())?;
-    let o = dem_core::plant::steady::SteadyOptions::default();
-    if cache.max_warmup > o.warmup_travel_m {
+    let o = &cache.opts;
+    if o.settles() {
         let unsettled = runs.iter().chain(&verified).filter(|r| !r.settled).count();
-        writeln!(md, "- Warm-up: at least {} m of travel, then on in {} m blocks until the mean draught of the last {} blocks' later half is within {:.0} % of their earlier half's, at most {} m; {unsettled} of {} runs had not settled by then", o.warmup_travel_m, o.settle_block_m, o.settle_blocks, o.settle_tolerance * 100.0, cache.max_warmup, runs.len() + verified.len())?;
+        writeln!(md, "- Warm-up: at least {} m of travel, then on in {} m blocks until the mean draught of the last {} blocks' later half is within {:.0} % of their earlier half's, at most {} m; {unsettled} of {} runs had not settled by then", o.warmup_travel_m, o.settle_block_m, o.settle_blocks, o.settle_tolerance * 100.0, o.max_warmup_travel_m, runs.len() + verified.len())?;
     } else {
         writeln!(md, "- Warm-up: a fixed {} m of travel (short of steady state for the clay twin: `docs/calibration/dashpot.md`)", o.warmup_travel_m)?;
     }

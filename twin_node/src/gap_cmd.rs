@@ -242,17 +242,7 @@ fn run_set(a: &SweepArgs, amp: f64, s: SetPlan) -> Result<()> {
         window_travel_m: a.window,
         max_warmup_travel_m: a.max_warmup,
         kinematics: cache::KINEMATICS_VERSION,
-        soil_shape: cache::soil_shape(
-            &a.plant
-                .config(
-                    dem_core::plant::Setpoints {
-                        frequency_hz: 0.0,
-                        speed_kmh: 1.0,
-                    },
-                    dem_core::plant::PlcConfig::default(),
-                )?
-                .digging,
-        ),
+        soil_shape: cache::soil_shape_of(&a.plant)?,
     };
     let path = a.out.join(format!("{}.json", s.name));
     let mut c = match RunCache::load(&path) {

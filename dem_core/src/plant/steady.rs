@@ -190,12 +190,12 @@ fn steady_on_pool(
     tile: FreshSoil,
     options: &SteadyOptions,
 ) -> Result<SteadyResult, PlantError> {
+    options.validate()?;
     let sp = config.initial;
     let mut config = config;
     // Keep enough disturbed soil behind the tool for the density measurement.
     config.digging.behind = config.digging.behind.max(options.density_zone[1] + 0.05);
     let mut plant = Plant::new(config, tile)?;
-    options.validate()?;
     let (warm, window) = options.durations(sp.speed_kmh);
     plant.advance_to(warm)?;
     let v = (sp.speed_kmh / 3.6).max(1e-3);

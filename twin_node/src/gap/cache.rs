@@ -64,6 +64,19 @@ pub struct CacheConfig {
     pub soil_shape: String,
 }
 
+/// The soil shape a twin's arguments give, as the cache records it.
+pub fn soil_shape_of(plant: &crate::plant_setup::PlantArgs) -> anyhow::Result<String> {
+    let sp = dem_core::plant::Setpoints {
+        frequency_hz: 0.0,
+        speed_kmh: 1.0,
+    };
+    Ok(soil_shape(
+        &plant
+            .config(sp, dem_core::plant::PlcConfig::default())?
+            .digging,
+    ))
+}
+
 /// The soil shape of a strip as the cache records it, e.g. `dimers 0.80, tile 0.40 m`.
 pub fn soil_shape(d: &dem_core::digging::DiggingSpec) -> String {
     match d.dimer_fraction {

@@ -144,16 +144,7 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
         radius_spread: None,
         effects: None,
     };
-    let current_shape = super::cache::soil_shape(
-        &pa.config(
-            Setpoints {
-                frequency_hz: 0.0,
-                speed_kmh: 1.0,
-            },
-            PlcConfig::default(),
-        )?
-        .digging,
-    );
+    let current_shape = super::cache::soil_shape_of(&pa)?;
     if c.soil_shape != current_shape {
         anyhow::bail!(
             "the run cache was made with soil shape '{}' and this twin has '{current_shape}': \
