@@ -33,8 +33,8 @@ fn twin(args: &[&str]) -> (bool, String, String) {
 /// were before the tile-seam fix of 2026-12-17 (`tests/fixtures/gap-pre-seam-fix/`), on which
 /// its thresholds were set. On the current caches (`data/gap/`) the same suite scores lower,
 /// because the physics changed under it (the 22 mm "field" now differs from the 20 mm twin by
-/// 17 % instead of 10 %, and the soil-strength signature shrank to the seed noise); those
-/// scores are reported in `docs/gap/clay.md`, not asserted here.
+/// 19 % instead of 10 %, and settled runs make the same-seed sensitivity columns noisier);
+/// those scores are reported in `docs/gap/proof-suite.md`, not asserted here.
 const FROZEN: [&str; 4] = [
     "--sim",
     "tests/fixtures/gap-pre-seam-fix/twin.json",

@@ -34,17 +34,23 @@ use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// Default amplitude range of the design, m.
+const AMPLITUDE_RANGE: &str = "0.006:0.015";
+/// Default cohesion-scale range of the design.
+const COHESION_SCALE_RANGE: &str = "2:8";
+
 /// Arguments of `twin calibrate-field`.
 #[derive(clap::Args, Debug)]
 pub struct FieldCalArgs {
     /// Field CSV (frequency_hz, speed_kmh, draught_n, ...; `#` comments).
     #[arg(default_value = "data/field/clay_training.csv")]
     pub field: PathBuf,
-    /// Amplitude range of the design, m (LOW:HIGH).
-    #[arg(long, default_value = "0.006:0.018")]
+    /// Amplitude range of the design, m (LOW:HIGH); the default stays inside what the
+    /// harvester spec calls plausible (a few mm to about 15 mm).
+    #[arg(long, default_value = AMPLITUDE_RANGE)]
     pub amplitude: String,
     /// Cohesion-scale range of the design (LOW:HIGH).
-    #[arg(long, default_value = "2:8")]
+    #[arg(long, default_value = COHESION_SCALE_RANGE)]
     pub cohesion_scale: String,
     /// Directory caching the DEM runs.
     #[arg(long, default_value = "docs/calibration/runs")]
@@ -641,6 +647,12 @@ pub fn run(a: FieldCalArgs) -> Result<()> {
     let mut flags = String::new();
     if a.verify {
         flags += " --verify";
+    }
+    if a.amplitude != AMPLITUDE_RANGE {
+        flags += &format!(" --amplitude {}", a.amplitude);
+    }
+    if a.cohesion_scale != COHESION_SCALE_RANGE {
+        flags += &format!(" --cohesion-scale {}", a.cohesion_scale);
     }
     if let Some(d) = a.dimers {
         flags += &format!(" --dimers {d}");

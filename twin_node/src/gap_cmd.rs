@@ -78,8 +78,9 @@ pub struct SweepArgs {
     /// Travel averaged over per run, m.
     #[arg(long, default_value_t = 0.8)]
     pub window: f64,
-    /// Longest warm-up per run, m (see `twin predict --max-warmup`); 0 is a fixed 1 m.
-    #[arg(long, default_value_t = 0.0)]
+    /// Longest warm-up per run, m (see `twin predict --max-warmup`): each run warms up
+    /// until its draught settles, as in `twin predict`; 0 is the fixed 1 m of before.
+    #[arg(long, default_value_t = SteadyOptions::default().max_warmup_travel_m)]
     pub max_warmup: f64,
     /// Plan only: list the runs still missing.
     #[arg(long)]
