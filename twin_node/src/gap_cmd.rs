@@ -160,12 +160,14 @@ fn sweep(a: SweepArgs) -> Result<()> {
         depth_offset_m: 0.03,
         friction_reduction: 0.4,
         extra_seeds: 1,
+        extra_sensitivity_seeds: 1,
     };
     let truth_lv = Levels {
         strength_scale: 1.4,
         depth_offset_m: 0.04,
         friction_reduction: 0.35,
-        extra_seeds: 0,
+        extra_seeds: 1,
+        extra_sensitivity_seeds: 1,
     };
     let mut sets = Vec::new();
     let want = |s: &str| a.set == "all" || a.set == s;

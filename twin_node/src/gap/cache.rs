@@ -235,10 +235,15 @@ pub struct Levels {
     pub friction_reduction: f64,
     /// Extra packing seeds of the baseline (seed spread).
     pub extra_seeds: u64,
+    /// Extra packing seeds of each sensitivity run (at most `extra_seeds`): a settled run
+    /// forgets its packing, so a same-seed difference carries two runs' noise, and the
+    /// emulator averages it over the seeds that have both runs.
+    pub extra_sensitivity_seeds: u64,
 }
 
 /// The run plan for a set of points: baseline first (what the real-data diagnosis needs
-/// most), then the sensitivity runs, then the extra seeds. Friction runs only where the
+/// most), then the sensitivity runs, then the extra seeds of the baseline and of the
+/// sensitivity runs. Friction runs only where the
 /// velocity ratio exceeds 1: below it the friction factor is exactly 1 and the run would
 /// repeat the baseline bit for bit.
 pub fn plan(points: &[(f64, f64)], seed: u64, amplitude_m: f64, lv: &Levels) -> Vec<RunSpec> {
@@ -269,6 +274,15 @@ pub fn plan(points: &[(f64, f64)], seed: u64, amplitude_m: f64, lv: &Levels) -> 
             out.push(mk(RunKind::Base, 0.0, seed + k, p));
         }
     }
+    for k in 1..=lv.extra_sensitivity_seeds.min(lv.extra_seeds) {
+        for &p in points {
+            out.push(mk(RunKind::Strength, lv.strength_scale, seed + k, p));
+            out.push(mk(RunKind::Depth, lv.depth_offset_m, seed + k, p));
+            if velocity_ratio(p.0, p.1, amplitude_m) > 1.0 {
+                out.push(mk(RunKind::Friction, lv.friction_reduction, seed + k, p));
+            }
+        }
+    }
     out
 }
 
@@ -289,6 +303,7 @@ mod tests {
             depth_offset_m: 0.03,
             friction_reduction: 0.4,
             extra_seeds: 1,
+            extra_sensitivity_seeds: 0,
         };
         let p = plan(&pts, 1, 0.011, &lv);
         let fr: Vec<_> = p.iter().filter(|r| r.kind == RunKind::Friction).collect();
@@ -296,5 +311,18 @@ mod tests {
         assert_eq!(fr.len(), 2);
         assert_eq!(p.len(), 3 * 3 + 2 + 3);
         assert_eq!(p.iter().filter(|r| r.seed == 2).count(), 3);
+        // A second packing of every sensitivity run, only where its baseline exists.
+        let both = plan(
+            &pts,
+            1,
+            0.011,
+            &Levels {
+                extra_sensitivity_seeds: 3,
+                ..lv
+            },
+        );
+        assert_eq!(both.len(), p.len() + 3 * 2 + 2);
+        assert!(both.iter().all(|r| r.seed <= 2));
+        assert_eq!(both[..p.len()], p[..], "the plan of before comes first");
     }
 }

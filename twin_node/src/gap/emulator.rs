@@ -1,6 +1,7 @@
 //! The twin emulator: per operating point, the baseline PLC draught (mean over packing seeds)
-//! and DEM-derived sensitivity columns from one perturbed run each, with the same seed as the
-//! baseline (common random numbers, so the difference is the effect and not the packing):
+//! and DEM-derived sensitivity columns from perturbed runs, each against the baseline of its
+//! own seed (common random numbers, so the difference is the effect and not the packing),
+//! averaged over the seeds that have both:
 //!
 //! * ∂F/∂s: (F(scale s₁) − F₀)/(s₁ − 1), per unit of cohesion scale;
 //! * ∂F/∂d: (F(d + δ₁) − F₀)/δ₁, per metre of depth error;
@@ -159,15 +160,33 @@ impl Emulator {
             } else {
                 f64::NAN
             };
+            // The effect is the mean over seeds of (perturbed − same-seed baseline), the
+            // first seed's magnitude; a run without its baseline or at another magnitude
+            // does not count.
             let diff = |kind: RunKind| -> Result<Option<(f64, f64)>> {
-                let runs: Vec<&CachedRun> = c
-                    .find(kind, f, v)
-                    .into_iter()
-                    .filter(|r| r.seed == b0.seed)
+                let runs: Vec<&CachedRun> = c.find(kind, f, v);
+                let Some(first) = runs
+                    .iter()
+                    .find(|r| r.seed == b0.seed)
+                    .or_else(|| runs.first())
+                else {
+                    return Ok(None);
+                };
+                let diffs: Vec<f64> = runs
+                    .iter()
+                    .filter(|r| r.magnitude == first.magnitude)
+                    .filter_map(|r| {
+                        base.iter()
+                            .find(|b| b.seed == r.seed)
+                            .map(|b| r.plc_draught_n - b.plc_draught_n)
+                    })
                     .collect();
-                Ok(runs
-                    .first()
-                    .map(|r| (r.plc_draught_n - b0.plc_draught_n, r.magnitude)))
+                Ok((!diffs.is_empty()).then(|| {
+                    (
+                        diffs.iter().sum::<f64>() / diffs.len() as f64,
+                        first.magnitude,
+                    )
+                }))
             };
             let missing = |what: &str| {
                 GapError::Cache(format!(
@@ -519,6 +538,34 @@ pub(crate) mod tests {
         };
         assert!((em.plc_draught(j, &m) - em.points[j].base_n - 500.0).abs() < 1e-9);
         assert!((em.seed_sd_rel - 0.02 / 2f64.sqrt() * 1.0).abs() < 0.003);
+        // A second packing's strength run counts against its own baseline: drawing twice
+        // the first's effect, it makes the column 1.5 times as large.
+        let mut two = c.clone();
+        let extra: Vec<CachedRun> = c
+            .runs
+            .iter()
+            .filter(|r| r.kind == RunKind::Strength)
+            .map(|r| {
+                let b1 = c.find(RunKind::Base, r.frequency_hz, r.speed_kmh);
+                let (b_1, b_2) = (b1[0].plc_draught_n, b1[1].plc_draught_n);
+                CachedRun {
+                    seed: 2,
+                    plc_draught_n: b_2 + 2.0 * (r.plc_draught_n - b_1),
+                    ..r.clone()
+                }
+            })
+            .collect();
+        two.runs.extend(extra);
+        let em2 = Emulator::from_cache(&two).unwrap();
+        for (p, q) in em.points.iter().zip(&em2.points) {
+            assert!(
+                (q.d_strength / p.d_strength - 1.5).abs() < 1e-9,
+                "{} against {}",
+                q.d_strength,
+                p.d_strength
+            );
+            assert_eq!(q.d_depth, p.d_depth);
+        }
         let mut bad = c.clone();
         bad.runs.retain(|r| r.kind != RunKind::Depth);
         assert!(Emulator::from_cache(&bad)

@@ -609,7 +609,7 @@ pub fn markdown(r: &Report, stem: &str, field: &[FieldPoint]) -> String {
         let _ = writeln!(s, "- DEM re-run not done (run with `--rerun`).");
     }
     let _ = writeln!(s, "\n## 5. Emulator\n");
-    let _ = writeln!(s, "Per point: baseline PLC draught (mean over the cached seeds) plus one same-seed DEM run per DEM effect (cohesion scale, depth offset, friction reduction where Vr > 1), linear in the magnitude; soil inertia, rolling resistance, gain and offset are exact. Pooled seed SD of a single run: {}.\n",
+    let _ = writeln!(s, "Per point: baseline PLC draught (mean over the cached seeds) plus, per DEM effect (cohesion scale, depth offset, friction reduction where Vr > 1), the perturbed runs' difference from the baseline of their own seed, averaged over the seeds, linear in the magnitude; soil inertia, rolling resistance, gain and offset are exact. Pooled seed SD of a single run: {}.\n",
         if r.diagnosis.points.is_empty() { "–".into() } else { format!("{:.1} %", 100.0 * d.points.iter().filter(|o| !o.kind.is_aux()).map(|o| o.twin_se_n / o.twin_n).sum::<f64>() / (d.points.len() - n_aux) as f64 * 2f64.sqrt()) });
     if r.emulator_check.is_empty() {
         let _ = writeln!(s, "No check runs cached (`twin gap sweep --set check`).");
