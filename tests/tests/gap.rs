@@ -33,7 +33,7 @@ fn twin(args: &[&str]) -> (bool, String, String) {
 /// were before the tile-seam fix of 2026-12-17 (`tests/fixtures/gap-pre-seam-fix/`), on which
 /// its thresholds were set. On the current caches (`data/gap/`) the same suite scores lower,
 /// because the physics changed under it (the 22 mm "field" now differs from the 20 mm twin by
-/// 19 % instead of 10 %, and settled runs make the same-seed sensitivity columns noisier);
+/// 23 % instead of 10 %, with a shape no library effect has);
 /// those scores are reported in `docs/gap/proof-suite.md`, not asserted here.
 const FROZEN: [&str; 4] = [
     "--sim",

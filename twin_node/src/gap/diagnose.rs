@@ -96,7 +96,7 @@ pub struct Options {
     pub library: Vec<Effect>,
     /// Assumed model-form level discrepancy of the twin, fraction of its draught (1 SD),
     /// common to all points: the coarse twin's level moves with its grain size (a 10 %
-    /// larger grain draws about 19 % more), so a level gap within this is noise, not an
+    /// larger grain draws about 20 % more), so a level gap within this is noise, not an
     /// effect. 0 = none (the twin's packing spread only).
     pub level_sd_frac: f64,
 }
