@@ -77,8 +77,8 @@ pub struct PlantArgs {
 
 /// Vibration amplitude at the cutting edge, m. The clay calibration fits it to the shape of the
 /// field response, which hardly depends on it (`docs/calibration/warm-up.md`): the fixed-warm-up
-/// fit gave 6 mm, the settled one within the spec's 6–15 mm 13.65 mm, at a shape error only
-/// 0.3 points lower and a mean error 9 points higher, so the product keeps 6 mm.
+/// fit gave 6 mm, the settled one on 4 seeds 7.35 mm, at the same shape error as 6 mm
+/// (9.6 %) and a mean error 2 points higher, so the product keeps 6 mm.
 pub const CALIBRATED_AMPLITUDE_M: f64 = 0.006;
 
 impl PlantArgs {

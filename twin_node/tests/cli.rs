@@ -382,7 +382,7 @@ fn calibrate_field_regenerates_the_shipped_report_from_its_cache() {
                 "calibrate-field",
                 "--verify",
                 "--seeds",
-                "3",
+                "4",
                 "--cached-only",
             ])
             .arg("--out")
@@ -395,14 +395,14 @@ fn calibrate_field_regenerates_the_shipped_report_from_its_cache() {
     // A run the cache lacks is named, not run.
     let out = twin()
         .current_dir(&root)
-        .args(["calibrate-field", "--seeds", "4", "--cached-only"])
+        .args(["calibrate-field", "--seeds", "5", "--cached-only"])
         .arg("--out")
         .arg(&dir)
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        !out.status.success() && err.contains("not in the cache") && err.contains("-seed4.json"),
+        !out.status.success() && err.contains("not in the cache") && err.contains("-seed5.json"),
         "{err}"
     );
     std::fs::remove_dir_all(&dir).ok();
