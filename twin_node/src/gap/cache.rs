@@ -258,30 +258,28 @@ pub fn plan(points: &[(f64, f64)], seed: u64, amplitude_m: f64, lv: &Levels) -> 
     for &p in points {
         out.push(mk(RunKind::Base, 0.0, seed, p));
     }
-    for &p in points {
-        out.push(mk(RunKind::Strength, lv.strength_scale, seed, p));
-    }
-    for &p in points {
-        out.push(mk(RunKind::Depth, lv.depth_offset_m, seed, p));
-    }
-    for &p in points {
-        if velocity_ratio(p.0, p.1, amplitude_m) > 1.0 {
-            out.push(mk(RunKind::Friction, lv.friction_reduction, seed, p));
+    // Every packing's sensitivity runs in one order: strength, depth, friction.
+    let sensitivity = |out: &mut Vec<RunSpec>, s: u64| {
+        for (kind, magnitude) in [
+            (RunKind::Strength, lv.strength_scale),
+            (RunKind::Depth, lv.depth_offset_m),
+            (RunKind::Friction, lv.friction_reduction),
+        ] {
+            for &p in points {
+                if kind != RunKind::Friction || velocity_ratio(p.0, p.1, amplitude_m) > 1.0 {
+                    out.push(mk(kind, magnitude, s, p));
+                }
+            }
         }
-    }
+    };
+    sensitivity(&mut out, seed);
     for k in 1..=lv.extra_seeds {
         for &p in points {
             out.push(mk(RunKind::Base, 0.0, seed + k, p));
         }
     }
     for k in 1..=lv.extra_sensitivity_seeds.min(lv.extra_seeds) {
-        for &p in points {
-            out.push(mk(RunKind::Strength, lv.strength_scale, seed + k, p));
-            out.push(mk(RunKind::Depth, lv.depth_offset_m, seed + k, p));
-            if velocity_ratio(p.0, p.1, amplitude_m) > 1.0 {
-                out.push(mk(RunKind::Friction, lv.friction_reduction, seed + k, p));
-            }
-        }
+        sensitivity(&mut out, seed + k);
     }
     out
 }
