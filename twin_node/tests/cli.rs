@@ -346,6 +346,27 @@ fn predict_with_crop_refuses_a_soil_without_plants_and_a_strip_too_narrow() {
 }
 
 #[test]
+fn predict_refuses_a_stiffness_scale_that_does_not_soften() {
+    for bad in [
+        "--stiffness-scale=0",
+        "--stiffness-scale=1.5",
+        "--stiffness-scale=NaN",
+    ] {
+        let out = twin()
+            .args(["predict", "--frequency", "5", "--speed", "1", bad])
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{bad} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            err.contains("--stiffness-scale") && err.contains("at most 1"),
+            "{bad}: {err}"
+        );
+    }
+}
+
+#[test]
 fn predict_refuses_a_warmup_that_is_not_a_travel() {
     // Each bad value, and what its error must say besides the flag.
     for (bad, says) in [
@@ -382,7 +403,7 @@ fn calibrate_field_regenerates_the_shipped_report_from_its_cache() {
                 "calibrate-field",
                 "--verify",
                 "--seeds",
-                "4",
+                "6",
                 "--cached-only",
             ])
             .arg("--out")
@@ -395,14 +416,14 @@ fn calibrate_field_regenerates_the_shipped_report_from_its_cache() {
     // A run the cache lacks is named, not run.
     let out = twin()
         .current_dir(&root)
-        .args(["calibrate-field", "--seeds", "5", "--cached-only"])
+        .args(["calibrate-field", "--seeds", "7", "--cached-only"])
         .arg("--out")
         .arg(&dir)
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        !out.status.success() && err.contains("not in the cache") && err.contains("-seed5.json"),
+        !out.status.success() && err.contains("not in the cache") && err.contains("-seed7.json"),
         "{err}"
     );
     std::fs::remove_dir_all(&dir).ok();
