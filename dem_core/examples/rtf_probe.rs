@@ -1,6 +1,7 @@
 //! Where a twin-preset plant's step time goes: neighbour rebuilds, wall rebuilds, pair
 //! candidates and contacts per particle, over a steady window after a warm-up.
-//! `cargo run --release -p dem_core --example rtf_probe -- [THREADS] [SOIL] [WARMUP_S] [WINDOW_S]`
+//! `cargo run --release -p dem_core --example rtf_probe -- [THREADS] [SOIL] [WARMUP_S] [WINDOW_S] [STIFFNESS_SCALE]`
+//! (the last softens the contacts, `DiggingSpec::stiffness_scale`, with the cohesion scaled alike)
 use dem_core::digging::FreshSoil;
 use dem_core::plant::{Plant, PlantConfig, Preset, Setpoints};
 use dem_core::shovel::ShovelSpec;
@@ -12,12 +13,17 @@ fn main() {
     let soil = a.get(2).map_or("clay", |s| s).to_string();
     let warm: f64 = a.get(3).map_or(2.0, |s| s.parse().expect("WARMUP_S"));
     let window: f64 = a.get(4).map_or(2.0, |s| s.parse().expect("WINDOW_S"));
+    let stiffness: f64 = a
+        .get(5)
+        .map_or(1.0, |s| s.parse().expect("STIFFNESS_SCALE"));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("pool");
     pool.install(|| {
-        let spec = Preset::Twin.digging_spec(&soil, ShovelSpec::fork());
+        let mut spec = Preset::Twin.digging_spec(&soil, ShovelSpec::fork());
+        spec.stiffness_scale = stiffness;
+        spec.cohesion_scale *= stiffness;
         let mesh = ShovelSpec::fork().build().expect("mesh").mesh;
         println!("fork mesh: {} triangles", mesh.triangles().len());
         let tile = FreshSoil::generate(&spec).expect("tile");
@@ -48,7 +54,8 @@ fn main() {
         let steps = sim.steps() - n0;
         let n = sim.particles.len() as f64;
         println!(
-            "{soil} threads {threads}: {steps} steps, {:.0} particles mean, RTF {:.3}, {:.1} us/step, {:.0} ns/particle-step, rebuilds every {:.1} steps, wall rebuilds every {:.1} steps, {:.2} candidates and {:.2} contacts per particle, {} wall contacts",
+            "{soil} stiffness x{stiffness} threads {threads}: dt {:.3e} s, {steps} steps, {:.0} particles mean, RTF {:.3}, {:.1} us/step, {:.0} ns/particle-step, rebuilds every {:.1} steps, wall rebuilds every {:.1} steps, {:.2} candidates and {:.2} contacts per particle, {} wall contacts",
+            sim.dt(),
             np as f64 / steps as f64,
             (p.time() - t_sim0) / wall,
             1e6 * wall / steps as f64,

@@ -111,6 +111,14 @@ pub struct DiggingSpec {
     /// Multiplier on the soil's cohesion (linear energy density or JKR surface energy) on
     /// top of the coarse-graining rule: the calibrated bulk-strength correction of a preset.
     pub cohesion_scale: f64,
+    /// Multiplier on every material's Young's modulus and yield strength, and on the dimers'
+    /// glue: softer contacts for a longer time step (it grows as 1/√scale, Rayleigh and
+    /// hysteretic bounds alike). 1 is the study's stiffness. With the clay's linear cohesion
+    /// on hysteretic contacts the cohesive force per unit of contact load goes as
+    /// `cohesion_scale / stiffness_scale` (overlap ∝ load / K1, area ∝ overlap), so scale both
+    /// to keep it. Not calibrated: `docs/calibration/real-time.md`.
+    #[serde(default = "unit", skip_serializing_if = "is_unit")]
+    pub stiffness_scale: f64,
     /// Vibration mechanism (its pivot is set from the shovel's pin).
     pub mechanism: VibrationMechanism,
     /// Fraction of the soil grains glued pairwise into rigid dimers, 0–1 (`None`: single
@@ -280,6 +288,7 @@ impl Default for DiggingSpec {
             min_restitution: None,
             hysteretic_damping: None,
             cohesion_scale: 1.0,
+            stiffness_scale: 1.0,
             mechanism: VibrationMechanism::default(),
             dimer_fraction: None,
             trimer_share: None,
@@ -365,6 +374,15 @@ impl DiggingSpec {
         pos("behind", self.behind)?;
         pos("rayleigh_fraction", self.rayleigh_fraction)?;
         pos("cohesion_scale", self.cohesion_scale)?;
+        if !(self.stiffness_scale.is_finite()
+            && self.stiffness_scale > 0.0
+            && self.stiffness_scale <= 1.0)
+        {
+            return Err(DiggingError::Invalid(format!(
+                "stiffness_scale = {} must be in (0, 1]: it softens the study's contacts (1 = as published, 0.25 = a quarter, for a step twice as long)",
+                self.stiffness_scale
+            )));
+        }
         pos("strip_width", self.strip_width())?;
         if let Some(f) = self.dimer_fraction {
             if !(0.0..=1.0).contains(&f) {
@@ -460,6 +478,10 @@ impl DiggingSpec {
                 }
             }
         }
+        for m in &mut set.materials {
+            m.youngs_modulus *= self.stiffness_scale;
+            m.yield_strength *= self.stiffness_scale;
+        }
         match &mut set.contact.cohesion {
             CohesionModel::None => {}
             CohesionModel::Linear(c) => c.energy_density *= self.cohesion_scale,
@@ -469,6 +491,14 @@ impl DiggingSpec {
         let law = set.contact.coarse_grained(k);
         Ok((set, law))
     }
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+fn is_unit(x: &f64) -> bool {
+    *x == 1.0
 }
 
 /// A settled soil tile, periodic in x and y, surface at z = 0.
@@ -1082,7 +1112,7 @@ impl DiggingStrip {
             // A tile's bonds are its dimers' glue when the spec asks for dimers, else the
             // soil's own bonds.
             Some(if spec.dimer_fraction.is_some_and(|f| f > 0.0) {
-                let s_n = DIMER_BOND_STIFFNESS * 0.02 / spec.base_radius;
+                let s_n = DIMER_BOND_STIFFNESS * 0.02 / spec.base_radius * spec.stiffness_scale;
                 ParallelBond {
                     normal_stiffness_per_area: s_n,
                     shear_stiffness_per_area: 0.5 * s_n,

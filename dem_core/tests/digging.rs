@@ -480,6 +480,47 @@ fn the_compaction_lid_lets_go_of_the_sandy_loam_before_it_is_taken_away() {
 }
 
 #[test]
+fn softer_contacts_lengthen_the_step_as_one_over_root_scale_and_bad_scales_are_refused() {
+    // The clay twin with its dimers: Rayleigh, hysteretic and glue bounds all soften together.
+    let mut spec = small_spec();
+    spec.dimer_fraction = Some(0.8);
+    let dt_at = |k: f64| {
+        let mut s = spec.clone();
+        s.stiffness_scale = k;
+        let tile = FreshSoil::generate(&s).unwrap();
+        let motion = ShovelMotion::steady(s.mechanism, 2.0 / 3.6, 10.0);
+        DiggingStrip::new(&s, tile, motion)
+            .unwrap()
+            .simulation()
+            .dt()
+    };
+    let (stiff, soft) = (dt_at(1.0), dt_at(0.25));
+    assert!(
+        (soft / stiff - 2.0).abs() < 0.02,
+        "a quarter of the stiffness gave {soft:.4e} s against {stiff:.4e} s"
+    );
+    let (set, _) = DiggingSpec {
+        stiffness_scale: 0.5,
+        ..spec.clone()
+    }
+    .materials()
+    .unwrap();
+    let (base, _) = spec.materials().unwrap();
+    for (a, b) in set.materials.iter().zip(&base.materials) {
+        assert_eq!(a.youngs_modulus, 0.5 * b.youngs_modulus, "{}", a.name);
+        assert_eq!(a.yield_strength, 0.5 * b.yield_strength, "{}", a.name);
+    }
+    for bad in [0.0, -1.0, 1.5, f64::NAN] {
+        let s = DiggingSpec {
+            stiffness_scale: bad,
+            ..DiggingSpec::default()
+        };
+        let err = s.validate().unwrap_err().to_string();
+        assert!(err.contains("stiffness_scale"), "{bad}: {err}");
+    }
+}
+
+#[test]
 fn a_radius_spread_that_is_not_low_to_high_is_refused_by_name() {
     for bad in [
         [1.2, 0.8],

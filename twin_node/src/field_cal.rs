@@ -224,6 +224,7 @@ fn plant(preset: &str, shape: Shape, a: f64, s: f64, seed: u64) -> PlantArgs {
         hysteretic_damping: None,
         cohesion_scale: Some(s / preset_scale),
         restitution_floor: None,
+        stiffness_scale: None,
         strip_width: None,
         trimers: None,
         dimers: Some(shape.dimers.unwrap_or(0.0)),

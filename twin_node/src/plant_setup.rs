@@ -39,6 +39,12 @@ pub struct PlantArgs {
     /// Cohesion multiplier on top of the preset's calibrated value.
     #[arg(long)]
     pub cohesion_scale: Option<f64>,
+    /// Softer contacts for a longer time step: multiplies every Young's modulus and yield
+    /// strength, 0 to 1 (default 1, the study's). The step grows as 1/√scale. With the clay's
+    /// linear cohesion pass the same `--cohesion-scale` to keep cohesion per contact load.
+    /// Not calibrated (`docs/calibration/real-time.md`).
+    #[arg(long)]
+    pub stiffness_scale: Option<f64>,
     /// Lowest restitution of any contact (the `twin` preset uses 0.3 to keep its time step;
     /// 0 runs the study's restitutions, soil–steel 0.05, at a time step about 20× smaller).
     #[arg(long)]
@@ -77,8 +83,7 @@ pub struct PlantArgs {
 
 /// Vibration amplitude at the cutting edge, m. The clay calibration fits it to the shape of the
 /// field response, which hardly depends on it (`docs/calibration/warm-up.md`): the fixed-warm-up
-/// fit gave 6 mm, the settled one on 4 seeds 7.35 mm, at the same shape error as 6 mm
-/// (9.6 %) and a mean error 2 points higher, so the product keeps 6 mm.
+/// fit gave 6 mm, the settled one on 4 seeds 7.35 mm and on 6 seeds 6 mm again.
 pub const CALIBRATED_AMPLITUDE_M: f64 = 0.006;
 
 impl PlantArgs {
@@ -109,6 +114,14 @@ impl PlantArgs {
         }
         if let Some(c) = self.cohesion_scale {
             digging.cohesion_scale *= c;
+        }
+        if let Some(k) = self.stiffness_scale {
+            if !(k.is_finite() && k > 0.0 && k <= 1.0) {
+                anyhow::bail!(
+                    "--stiffness-scale {k} is out of range: above 0 and at most 1 (the study's stiffness); 0.25 gives a step twice as long"
+                );
+            }
+            digging.stiffness_scale = k;
         }
         if self.hysteretic_damping.is_some() {
             digging.hysteretic_damping = self.hysteretic_damping;

@@ -135,6 +135,7 @@ fn dem_rerun(cache: &RunCache, em: &Emulator, d: &Diagnosis) -> Result<Shrinkage
         hysteretic_damping: c.hysteretic_damping,
         cohesion_scale: c.cohesion_scale,
         restitution_floor: c.restitution_floor,
+        stiffness_scale: None,
         trimers: None,
         dimers: None,
         tile_length: None,
