@@ -116,7 +116,8 @@ pub struct DiggingSpec {
     /// hysteretic bounds alike). 1 is the study's stiffness. With the clay's linear cohesion
     /// on hysteretic contacts the cohesive force per unit of contact load goes as
     /// `cohesion_scale / stiffness_scale` (overlap ∝ load / K1, area ∝ overlap), so scale both
-    /// to keep it. Not calibrated: `docs/calibration/real-time.md`.
+    /// to keep it. The crop's parallel bonds are not softened, so with crop they may keep the
+    /// step short. Not calibrated: `docs/calibration/real-time.md`.
     #[serde(default = "unit", skip_serializing_if = "is_unit")]
     pub stiffness_scale: f64,
     /// Vibration mechanism (its pivot is set from the shovel's pin).

@@ -345,6 +345,38 @@ fn predict_with_crop_refuses_a_soil_without_plants_and_a_strip_too_narrow() {
     );
 }
 
+/// A longest warm-up too short for the settling test to compare anything is named as such
+/// (not as "changed by NaN %"), and the run still answers.
+#[test]
+fn predict_says_when_the_warmup_cap_left_too_few_blocks_to_test() {
+    let out = twin()
+        .args([
+            "predict",
+            "--frequency",
+            "12.5",
+            "--speed",
+            "4",
+            "--max-warmup",
+            "1.6",
+            "--window",
+            "0.3",
+            "--format",
+            "json",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("settling blocks, fewer than") && err.contains("--max-warmup"),
+        "{err}"
+    );
+    assert!(!err.contains("NaN"), "{err}");
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json["runs"][0]["settled"], false);
+    assert!(json["draught_n"]["mean"].as_f64().unwrap() > 0.0);
+}
+
 #[test]
 fn predict_refuses_a_stiffness_scale_that_does_not_soften() {
     for bad in [

@@ -222,7 +222,11 @@ fn steady_on_pool(
             "{} Hz, {} km/h: {} after {:.1} m (change {:+.1} %), blocks {:?}",
             sp.frequency_hz,
             sp.speed_kmh,
-            if settled { "settled" } else { "not settled" },
+            match (settled, change.is_finite()) {
+                (true, _) => "settled",
+                (false, true) => "not settled",
+                (false, false) => "too few blocks to test",
+            },
             plant.time() * v,
             100.0 * change,
             warm_blocks.iter().map(|b| b.round()).collect::<Vec<_>>()
