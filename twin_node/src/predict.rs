@@ -153,25 +153,27 @@ pub fn predict(
             r.warmup_travel_m,
             if r.settled { "" } else { " (not settled)" }
         );
-        if !r.settled && r.settle_change.is_finite() {
-            tracing::warn!(
-                "seed {}: the draught still changed by {:+.1} % over the last settling blocks \
-                 at the longest warm-up ({} m): raise --max-warmup for a steady mean",
-                p.seed,
-                100.0 * r.settle_change,
-                opts.max_warmup_travel_m
-            );
-        } else if !r.settled {
-            // Too short a cap for the test to compare anything: say so, not "changed by NaN %".
-            tracing::warn!(
-                "seed {}: the longest warm-up ({} m) ended after {} settling blocks, fewer than \
-                 the {} the settling test compares, so the draught was never tested: raise \
-                 --max-warmup for a steady mean",
-                p.seed,
-                opts.max_warmup_travel_m,
-                r.warmup_blocks_n.len(),
-                opts.settle_blocks
-            );
+        if !r.settled {
+            if r.settle_change.is_finite() {
+                tracing::warn!(
+                    "seed {}: the draught still changed by {:+.1} % over the last settling \
+                     blocks at the longest warm-up ({} m): raise --max-warmup for a steady mean",
+                    p.seed,
+                    100.0 * r.settle_change,
+                    opts.max_warmup_travel_m
+                );
+            } else {
+                // Too short a cap for the test to compare anything: say so, not "NaN %".
+                tracing::warn!(
+                    "seed {}: the longest warm-up ({} m) ended after {} settling blocks, fewer \
+                     than the {} the settling test compares, so the draught was never tested: \
+                     raise --max-warmup for a steady mean",
+                    p.seed,
+                    opts.max_warmup_travel_m,
+                    r.warmup_blocks_n.len(),
+                    opts.settle_blocks
+                );
+            }
         }
         runs.push(r);
     }
