@@ -291,6 +291,9 @@ pub(crate) fn build_pairs(
                 if ci != last_cell {
                     let (cx, cy, cz) = grid.coords(ci);
                     grid.stencil(cx, cy, cz, &mut stencil);
+                    // A lower cell's particles all precede i (sorted by cell): no pair owned
+                    // by i there, so those cells are dropped (the order of the rest is kept).
+                    stencil.retain(|sc| sc.cell >= ci);
                     for (sh, sc) in stencil_shift.iter_mut().zip(&stencil) {
                         *sh = domain.image_shift(sc.code);
                     }
@@ -308,14 +311,18 @@ pub(crate) fn build_pairs(
                     // are contiguous, so j > i cuts the range (empty for lower cells).
                     let first = (i as u32 + 1).max(s);
                     if sc.nearest == 0 {
+                        // Every j is written and kept only when within the cut-off: no
+                        // hard-to-predict branch in this, the rebuild's hottest loop.
                         for j in first..e {
                             let ju = j as usize;
                             let d = xi - (p.pos[ju] + shift);
                             let cut = ri + p.radius[ju] + skin;
-                            if d.norm_squared() < cut * cut {
-                                js.push(j);
-                                shifts.push(sc.code);
-                            }
+                            let keep = (d.norm_squared() < cut * cut) as usize;
+                            let len = js.len();
+                            js.push(j);
+                            shifts.push(sc.code);
+                            js.truncate(len + keep);
+                            shifts.truncate(len + keep);
                         }
                     } else {
                         let (fx, fy, fz) = crate::domain::decode_image(sc.code);

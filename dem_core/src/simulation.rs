@@ -428,6 +428,8 @@ impl SimulationBuilder {
             pairs: PairList::default(),
             candidates: Vec::new(),
             candidate_tris: Vec::new(),
+            candidate_reach: Vec::new(),
+            wall_moved: Vec::new(),
             wall_contacts: Vec::new(),
             wall_results: Vec::new(),
             wall_bufs: Vec::new(),
@@ -581,6 +583,12 @@ pub struct Simulation {
     pairs: PairList,
     candidates: Vec<WallCandidate>,
     candidate_tris: Vec<u32>,
+    /// Per candidate triangle, a lower bound on its distance from the particle's centre at
+    /// the reference positions (`ref_pos`, the walls at their last build), m.
+    candidate_reach: Vec<f64>,
+    /// Per wall, the largest displacement of any of its points since its last build (this
+    /// step's, set by `advance`).
+    wall_moved: Vec<f64>,
     wall_contacts: Vec<WallContact>,
     wall_results: Vec<WallContact>,
     /// Per chunk of wall candidates, its new contacts and mesh hits (kept between steps, so
@@ -1047,11 +1055,10 @@ impl Simulation {
                 w.update(self.time);
             }
         }
-        let wall_d = self
-            .walls
-            .iter()
-            .map(|w| w.displacement_since_build())
-            .fold(0.0, f64::max);
+        self.wall_moved.clear();
+        self.wall_moved
+            .extend(self.walls.iter().map(|w| w.displacement_since_build()));
+        let wall_d = self.wall_moved.iter().copied().fold(0.0, f64::max);
         let limit = 0.5 * self.skin;
         if !max_d2.is_finite() {
             return Err(SimError::Neighbor(self.non_finite_particle()));
@@ -1197,88 +1204,49 @@ impl Simulation {
         let p = &self.particles;
         let skin = self.skin + self.max_gap;
         let r_max = p.max_radius();
-        let mut cands = Vec::new();
-        let mut tris = Vec::new();
-        // Per wall, a list per particle; merged below into particle-major order.
-        let mut per_wall: Vec<Vec<(u32, u8, Vec<u32>)>> = Vec::new();
+        // Per wall: (particle, image, range in that wall's triangle list); merged below into
+        // particle-major order.
+        let mut per_wall: Vec<MeshCandidates> = Vec::new();
         for w in self.walls.iter() {
-            let found: Vec<(u32, u8, Vec<u32>)> = match &w.shape {
+            let found = match &w.shape {
                 WallShape::Plane { .. } => {
                     let (pt, nrm) = w.current_plane().expect("plane");
-                    (0..p.len() as u32)
+                    let near: Vec<(u32, u8, u32, u32)> = (0..p.len() as u32)
                         .into_par_iter()
                         .filter_map(|i| {
                             let d = (p.pos[i as usize] - pt).dot(&nrm);
-                            (d < p.radius[i as usize] + skin).then(|| (i, NO_SHIFT, Vec::new()))
+                            (d < p.radius[i as usize] + skin).then_some((i, NO_SHIFT, 0, 0))
                         })
-                        .collect()
+                        .collect();
+                    (near, Vec::new(), Vec::new())
                 }
-                WallShape::Mesh(mesh) => {
-                    let pos = &w.positions;
-                    let reach = r_max + skin;
-                    let (mut lo, mut hi) =
-                        (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
-                    for v in pos {
-                        lo = lo.inf(v);
-                        hi = hi.sup(v);
-                    }
-                    lo -= Vec3::repeat(reach);
-                    hi += Vec3::repeat(reach);
-                    let bins = TriangleBins::new(mesh, pos, lo, hi, reach);
-                    let images = image_shifts(&self.domain, lo, hi);
-                    (0..p.len() as u32)
-                        .into_par_iter()
-                        .flat_map_iter(|i| {
-                            let x = p.pos[i as usize];
-                            let r = p.radius[i as usize] + skin;
-                            let mut res = Vec::new();
-                            for &(code, shift) in &images {
-                                let c = x + shift;
-                                if c.x < lo.x
-                                    || c.y < lo.y
-                                    || c.z < lo.z
-                                    || c.x > hi.x
-                                    || c.y > hi.y
-                                    || c.z > hi.z
-                                {
-                                    continue;
-                                }
-                                let list: Vec<u32> = bins
-                                    .near(&c)
-                                    .iter()
-                                    .copied()
-                                    .filter(|&t| {
-                                        let [a, b, cc] = mesh.triangles()[t as usize];
-                                        let (q, _) = crate::mesh::closest_point_on_triangle(
-                                            c,
-                                            pos[a as usize],
-                                            pos[b as usize],
-                                            pos[cc as usize],
-                                        );
-                                        (q - c).norm_squared() < r * r
-                                    })
-                                    .collect();
-                                if !list.is_empty() {
-                                    res.push((i, code, list));
-                                }
-                            }
-                            res
-                        })
-                        .collect()
-                }
+                WallShape::Mesh(mesh) => mesh_candidates(
+                    mesh,
+                    &w.positions,
+                    p,
+                    &self.ref_pos,
+                    &self.domain,
+                    r_max,
+                    skin,
+                ),
             };
             per_wall.push(found);
         }
         // Merge into (particle, wall, shift) order, the order wall contacts are kept in.
-        let mut all: Vec<(u32, u32, u8, Vec<u32>)> = per_wall
-            .into_iter()
+        let mut all: Vec<(u32, u32, u8, u32, u32)> = per_wall
+            .iter()
             .enumerate()
-            .flat_map(|(wi, v)| v.into_iter().map(move |(i, s, t)| (i, wi as u32, s, t)))
+            .flat_map(|(wi, (v, _, _))| v.iter().map(move |&(i, s, a, b)| (i, wi as u32, s, a, b)))
             .collect();
-        all.sort_by_key(|e| (e.0, e.1, e.2));
-        for (i, wi, s, t) in all {
+        all.sort_unstable_by_key(|e| (e.0, e.1, e.2));
+        let mut cands = Vec::with_capacity(all.len());
+        let total = per_wall.iter().map(|w| w.1.len()).sum();
+        let (mut tris, mut reach) = (Vec::with_capacity(total), Vec::with_capacity(total));
+        for (i, wi, s, a, b) in all {
             let start = tris.len() as u32;
-            tris.extend(t);
+            let w = &per_wall[wi as usize];
+            tris.extend_from_slice(&w.1[a as usize..b as usize]);
+            reach.extend_from_slice(&w.2[a as usize..b as usize]);
             cands.push(WallCandidate {
                 particle: i,
                 wall: wi,
@@ -1290,8 +1258,11 @@ impl Simulation {
         for w in &mut self.walls {
             w.positions_at_build.clone_from(&w.positions);
         }
+        self.wall_moved.clear();
+        self.wall_moved.resize(self.walls.len(), 0.0);
         self.candidates = cands;
         self.candidate_tris = tris;
+        self.candidate_reach = reach;
     }
 
     /// Forces and torques of the current configuration; with `kick`, also the closing
@@ -1446,6 +1417,9 @@ impl Simulation {
             max_gap: self.max_gap,
             old: &self.wall_contacts,
             tris: &self.candidate_tris,
+            reach: &self.candidate_reach,
+            ref_pos: &self.ref_pos,
+            wall_moved: &self.wall_moved,
             candidates: &self.candidates,
         };
         self.law.dispatch(WallLoop {
@@ -1795,6 +1769,8 @@ const WALL_CHUNK: usize = 64;
 struct WallBuf {
     out: Vec<WallContact>,
     hits: Vec<MeshContact>,
+    /// The candidate triangles that can touch this step.
+    near: Vec<u32>,
 }
 
 /// What the wall-contact loop reads.
@@ -1814,6 +1790,11 @@ struct WallContext<'a> {
     /// Last step's contacts, sorted by (particle, wall, image), for their histories.
     old: &'a [WallContact],
     tris: &'a [u32],
+    /// Per candidate triangle, the lower bound on its distance at the reference positions.
+    reach: &'a [f64],
+    ref_pos: &'a [Vec3],
+    /// Per wall, how far it has moved since its last build.
+    wall_moved: &'a [f64],
     candidates: &'a [WallCandidate],
 }
 
@@ -1842,7 +1823,7 @@ fn wall_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
     chunk: &[WallCandidate],
     buf: &mut WallBuf,
 ) {
-    let (out, mesh_hits) = (&mut buf.out, &mut buf.hits);
+    let (out, mesh_hits, near) = (&mut buf.out, &mut buf.hits, &mut buf.near);
     out.clear();
     let old = x.old;
     for c in chunk {
@@ -1867,8 +1848,28 @@ fn wall_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
                 }
             }
             WallShape::Mesh(mesh) => {
-                let list = &x.tris[c.tri_start as usize..c.tri_end as usize];
-                mesh.sphere_contacts(&w.positions, centre, r + x.max_gap, list, mesh_hits);
+                let (a, b) = (c.tri_start as usize, c.tri_end as usize);
+                // A triangle at distance d from the reference position is at least d less
+                // both displacements away now: those beyond touching reach are skipped, and
+                // so are only triangles that `sphere_contacts` would reject (a NaN keeps all).
+                let moved = x
+                    .ref_pos
+                    .get(i)
+                    .map_or(f64::INFINITY, |x0| (x.pos[i] - x0).norm())
+                    + x.wall_moved
+                        .get(c.wall as usize)
+                        .copied()
+                        .unwrap_or(f64::INFINITY);
+                let reach = r + x.max_gap + BOX_TEST_SLACK_M + moved;
+                near.clear();
+                near.extend(
+                    x.tris[a..b]
+                        .iter()
+                        .zip(&x.reach[a..b])
+                        .filter(|&(_, &d)| reach.is_nan() || d < reach)
+                        .map(|(&t, _)| t),
+                );
+                mesh.sphere_contacts(&w.positions, centre, r + x.max_gap, near, mesh_hits);
             }
         }
         // Old contacts of this (particle, wall, image), for history matching.
@@ -2872,6 +2873,110 @@ struct TriangleBins {
     dims: [usize; 3],
     start: Vec<u32>,
     items: Vec<u32>,
+    /// Each triangle's own bounding box (min, max), not grown.
+    boxes: Vec<(Vec3, Vec3)>,
+}
+
+/// Slack on the bounding-box test of [`mesh_candidates`], m: far above the rounding of a
+/// computed closest point, so the test never drops a triangle the exact test would keep.
+const BOX_TEST_SLACK_M: f64 = 1e-9;
+
+/// A wall's candidates: per particle and image the range in the two lists that follow, the
+/// triangles (ascending) and a lower bound on each one's distance from the particle at its
+/// reference position.
+type MeshCandidates = (Vec<(u32, u8, u32, u32)>, Vec<u32>, Vec<f64>);
+
+/// A mesh's candidate triangles for every particle (and periodic image) within its radius
+/// plus `skin`. The cheap bounding-box test only skips triangles that the closest-point test
+/// would reject, so the lists are those of the closest-point test alone. The distance bound
+/// is the distance found less how far the particle is from its reference position.
+fn mesh_candidates(
+    mesh: &crate::mesh::TriMesh,
+    pos: &[Vec3],
+    p: &Particles,
+    ref_pos: &[Vec3],
+    domain: &Domain,
+    r_max: f64,
+    skin: f64,
+) -> MeshCandidates {
+    let reach = r_max + skin;
+    let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+    for v in pos {
+        lo = lo.inf(v);
+        hi = hi.sup(v);
+    }
+    lo -= Vec3::repeat(reach);
+    hi += Vec3::repeat(reach);
+    let bins = TriangleBins::new(mesh, pos, lo, hi, reach);
+    let images = image_shifts(domain, lo, hi);
+    const CHUNK: usize = 256;
+    let n = p.len();
+    let parts: Vec<MeshCandidates> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|chunk| {
+            let (mut found, mut tris, mut reach) = (Vec::new(), Vec::new(), Vec::new());
+            for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(n) {
+                let x = p.pos[i];
+                let off = ref_pos.get(i).map_or(f64::INFINITY, |x0| (x - x0).norm());
+                let r = p.radius[i] + skin;
+                let rb = r + BOX_TEST_SLACK_M;
+                for &(code, shift) in &images {
+                    let c = x + shift;
+                    if c.x < lo.x
+                        || c.y < lo.y
+                        || c.z < lo.z
+                        || c.x > hi.x
+                        || c.y > hi.y
+                        || c.z > hi.z
+                    {
+                        continue;
+                    }
+                    let start = tris.len() as u32;
+                    for &t in bins.near(&c) {
+                        let (bl, bh) = bins.boxes[t as usize];
+                        if c.x < bl.x - rb
+                            || c.y < bl.y - rb
+                            || c.z < bl.z - rb
+                            || c.x > bh.x + rb
+                            || c.y > bh.y + rb
+                            || c.z > bh.z + rb
+                        {
+                            continue;
+                        }
+                        let [a, b, cc] = mesh.triangles()[t as usize];
+                        let (q, _) = crate::mesh::closest_point_on_triangle(
+                            c,
+                            pos[a as usize],
+                            pos[b as usize],
+                            pos[cc as usize],
+                        );
+                        let d2 = (q - c).norm_squared();
+                        if d2 < r * r {
+                            tris.push(t);
+                            reach.push(d2.sqrt() - off);
+                        }
+                    }
+                    if tris.len() as u32 > start {
+                        found.push((i as u32, code, start, tris.len() as u32));
+                    }
+                }
+            }
+            (found, tris, reach)
+        })
+        .collect();
+    let mut found = Vec::with_capacity(parts.iter().map(|q| q.0.len()).sum());
+    let mut tris = Vec::with_capacity(parts.iter().map(|q| q.1.len()).sum());
+    let mut reach = Vec::with_capacity(tris.capacity());
+    for (f, t, d) in parts {
+        let off = tris.len() as u32;
+        found.extend(
+            f.into_iter()
+                .map(|(i, code, a, b)| (i, code, a + off, b + off)),
+        );
+        tris.extend(t);
+        reach.extend(d);
+    }
+    (found, tris, reach)
 }
 
 impl TriangleBins {
@@ -2888,29 +2993,50 @@ impl TriangleBins {
             ((ext.z / size).ceil() as usize).max(1),
         ];
         let nb = dims[0] * dims[1] * dims[2];
-        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); nb];
         let clampi = |v: f64, d: usize| (v.floor().max(0.0) as usize).min(d - 1);
-        for t in 0..mesh.num_triangles() as u32 {
-            let (a, b) = mesh.triangle_aabb(pos, t);
-            let a = a - Vec3::repeat(reach) - lo;
-            let b = b + Vec3::repeat(reach) - lo;
-            let (x0, x1) = (clampi(a.x / size, dims[0]), clampi(b.x / size, dims[0]));
-            let (y0, y1) = (clampi(a.y / size, dims[1]), clampi(b.y / size, dims[1]));
-            let (z0, z1) = (clampi(a.z / size, dims[2]), clampi(b.z / size, dims[2]));
-            for z in z0..=z1 {
-                for y in y0..=y1 {
-                    for x in x0..=x1 {
-                        lists[(z * dims[1] + y) * dims[0] + x].push(t);
+        let boxes: Vec<(Vec3, Vec3)> = (0..mesh.num_triangles() as u32)
+            .map(|t| mesh.triangle_aabb(pos, t))
+            .collect();
+        // The bin ranges of each triangle's grown box, walked twice: a counting sort into
+        // one flat list (triangles ascending in every bin), no list per bin.
+        let ranges: Vec<[usize; 6]> = boxes
+            .iter()
+            .map(|&(a, b)| {
+                let a = a - Vec3::repeat(reach) - lo;
+                let b = b + Vec3::repeat(reach) - lo;
+                [
+                    clampi(a.x / size, dims[0]),
+                    clampi(b.x / size, dims[0]),
+                    clampi(a.y / size, dims[1]),
+                    clampi(b.y / size, dims[1]),
+                    clampi(a.z / size, dims[2]),
+                    clampi(b.z / size, dims[2]),
+                ]
+            })
+            .collect();
+        let each_bin = |r: &[usize; 6], f: &mut dyn FnMut(usize)| {
+            for z in r[4]..=r[5] {
+                for y in r[2]..=r[3] {
+                    for x in r[0]..=r[1] {
+                        f((z * dims[1] + y) * dims[0] + x);
                     }
                 }
             }
+        };
+        let mut start = vec![0u32; nb + 1];
+        for r in &ranges {
+            each_bin(r, &mut |k| start[k + 1] += 1);
         }
-        let mut start = Vec::with_capacity(nb + 1);
-        let mut items = Vec::new();
-        start.push(0);
-        for l in lists {
-            items.extend(l);
-            start.push(items.len() as u32);
+        for k in 0..nb {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; start[nb] as usize];
+        for (t, r) in ranges.iter().enumerate() {
+            each_bin(r, &mut |k| {
+                items[fill[k] as usize] = t as u32;
+                fill[k] += 1;
+            });
         }
         Self {
             lo,
@@ -2918,6 +3044,7 @@ impl TriangleBins {
             dims,
             start,
             items,
+            boxes,
         }
     }
 
@@ -2927,5 +3054,120 @@ impl TriangleBins {
         let b = (idx(r.z, self.dims[2]) * self.dims[1] + idx(r.y, self.dims[1])) * self.dims[0]
             + idx(r.x, self.dims[0]);
         &self.items[self.start[b] as usize..self.start[b + 1] as usize]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::closest_point_on_triangle;
+    use crate::particles::ParticleInit;
+
+    /// Particles scattered over the fork strip's box, a few of them right on its surface.
+    fn particles_around(mesh: &crate::mesh::TriMesh, n: usize) -> Particles {
+        let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+        for v in mesh.vertices() {
+            lo = lo.inf(v);
+            hi = hi.sup(v);
+        }
+        let mut s = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut f = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut p = Particles::default();
+        for k in 0..n {
+            let x = if k % 4 == 0 {
+                // On a vertex of the mesh, so the closest point is at distance zero.
+                mesh.vertices()[(f() * mesh.num_vertices() as f64) as usize]
+            } else {
+                Vec3::new(
+                    lo.x - 0.05 + f() * (hi.x - lo.x + 0.1),
+                    lo.y + f() * (hi.y - lo.y),
+                    lo.z - 0.05 + f() * (hi.z - lo.z + 0.1),
+                )
+            };
+            p.push(
+                ParticleInit::at_rest(k as u64, x, 0.016 + 0.008 * f(), 0),
+                1500.0,
+            );
+        }
+        p
+    }
+
+    #[test]
+    fn mesh_candidates_are_exactly_the_triangles_within_reach() {
+        let strip = crate::shovel::ShovelSpec::fork().strip(0.2).unwrap();
+        let mesh = &strip.mesh;
+        let pos = mesh.vertices().to_vec();
+        let p = particles_around(mesh, 600);
+        let domain = Domain {
+            lo: [-2.0, -0.1, -1.0],
+            hi: [2.0, 0.1, 1.0],
+            periodic: [false, true, false],
+        };
+        let skin = 0.008;
+        // Half the particles away from their reference positions (a wall-only build).
+        let ref_pos: Vec<Vec3> = (0..p.len())
+            .map(|i| p.pos[i] + Vec3::new(0.0, 0.0, if i % 2 == 0 { 0.0 } else { 0.003 }))
+            .collect();
+        let (found, tris, reach) =
+            mesh_candidates(mesh, &pos, &p, &ref_pos, &domain, p.max_radius(), skin);
+        let images = image_shifts(&domain, Vec3::repeat(-3.0), Vec3::repeat(3.0));
+        let mut expected = Vec::new();
+        for i in 0..p.len() {
+            let r = p.radius[i] + skin;
+            for &(code, shift) in &images {
+                let c = p.pos[i] + shift;
+                let near: Vec<u32> = (0..mesh.num_triangles() as u32)
+                    .filter(|&t| {
+                        let [a, b, cc] = mesh.triangles()[t as usize];
+                        let (q, _) = closest_point_on_triangle(
+                            c,
+                            pos[a as usize],
+                            pos[b as usize],
+                            pos[cc as usize],
+                        );
+                        (q - c).norm_squared() < r * r
+                    })
+                    .collect();
+                if !near.is_empty() {
+                    expected.push((i as u32, code, near));
+                }
+            }
+        }
+        let got: Vec<(u32, u8, Vec<u32>)> = found
+            .iter()
+            .map(|&(i, code, a, b)| (i, code, tris[a as usize..b as usize].to_vec()))
+            .collect();
+        assert!(
+            expected.len() > 100,
+            "too few particles near the mesh: {}",
+            expected.len()
+        );
+        assert_eq!(got, expected);
+        for &(i, code, a, b) in &found {
+            let off = (p.pos[i as usize] - ref_pos[i as usize]).norm();
+            let c = ref_pos[i as usize] + domain.image_shift(code);
+            for k in a as usize..b as usize {
+                let [ta, tb, tc] = mesh.triangles()[tris[k] as usize];
+                let (q, _) = closest_point_on_triangle(
+                    c,
+                    pos[ta as usize],
+                    pos[tb as usize],
+                    pos[tc as usize],
+                );
+                // A lower bound on the distance from the reference position, and a tight one.
+                let d = (q - c).norm();
+                assert!(
+                    reach[k] <= d + 1e-12,
+                    "bound {} above distance {d}",
+                    reach[k]
+                );
+                assert!(reach[k] >= d - 2.0 * off - 1e-12);
+            }
+        }
     }
 }
