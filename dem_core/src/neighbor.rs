@@ -263,6 +263,59 @@ pub(crate) struct PairCandidates {
     pub shift: Vec<u8>,
 }
 
+/// The particles of a stencil's cells, in stencil order, each with the position of its image.
+#[derive(Default)]
+struct Near {
+    j: Vec<u32>,
+    code: Vec<u8>,
+    x: Vec<Vec3>,
+    r: Vec<f64>,
+}
+
+impl Near {
+    fn fill(&mut self, p: &Particles, grid: &CellGrid, stencil: &[StencilCell], shift: &[Vec3]) {
+        self.j.clear();
+        self.code.clear();
+        self.x.clear();
+        self.r.clear();
+        for (sc, &sh) in stencil.iter().zip(shift) {
+            let (s, e) = (
+                grid.cell_start[sc.cell as usize],
+                grid.cell_start[sc.cell as usize + 1],
+            );
+            for j in s..e {
+                self.j.push(j);
+                self.code.push(sc.code);
+                // The same sum as the per-pair test's, so the same bits.
+                self.x.push(p.pos[j as usize] + sh);
+                self.r.push(p.radius[j as usize]);
+            }
+        }
+    }
+
+    /// Appends i's partners j > i within the cut-off, in stencil order. Every entry is
+    /// written and kept only when it passes: no hard-to-predict branch.
+    #[inline]
+    fn scan(&self, i: u32, xi: Vec3, ri: f64, skin: f64, js: &mut Vec<u32>, codes: &mut Vec<u8>) {
+        let base = js.len();
+        js.resize(base + self.j.len(), 0);
+        codes.resize(base + self.j.len(), 0);
+        let (out_j, out_c) = (&mut js[base..], &mut codes[base..]);
+        let mut len = 0;
+        for k in 0..self.j.len() {
+            let (j, x, r) = (self.j[k], self.x[k], self.r[k]);
+            let d = xi - x;
+            let cut = ri + r + skin;
+            let keep = (j > i) & (d.norm_squared() < cut * cut);
+            out_j[len] = j;
+            out_c[len] = self.code[k];
+            len += keep as usize;
+        }
+        js.truncate(base + len);
+        codes.truncate(base + len);
+    }
+}
+
 /// Finds every pair (i < j) whose surfaces are within `skin`, particles sorted by cell.
 pub(crate) fn build_pairs(
     p: &Particles,
@@ -284,6 +337,10 @@ pub(crate) fn build_pairs(
             let mut shifts = Vec::with_capacity((hi - lo) * 8);
             let mut stencil = Vec::with_capacity(27);
             let mut stencil_shift = [Vec3::zeros(); 27];
+            // The partners of the current cell's particles, in stencil order with their
+            // images' positions: one flat scan per particle instead of a short loop per cell.
+            let mut near = Near::default();
+            let mut flat = false;
             let mut last_cell = u32::MAX;
             #[allow(clippy::needless_range_loop)]
             for i in lo..hi {
@@ -297,11 +354,20 @@ pub(crate) fn build_pairs(
                     for (sh, sc) in stencil_shift.iter_mut().zip(&stencil) {
                         *sh = domain.image_shift(sc.code);
                     }
+                    flat = stencil.iter().all(|sc| sc.nearest == 0);
+                    if flat {
+                        near.fill(p, grid, &stencil, &stencil_shift);
+                    }
                     last_cell = ci;
                 }
                 let xi = p.pos[i];
                 let ri = p.radius[i];
                 let before = js.len();
+                if flat {
+                    near.scan(i as u32, xi, ri, skin, &mut js, &mut shifts);
+                    counts.push((js.len() - before) as u32);
+                    continue;
+                }
                 for (sc, &shift) in stencil.iter().zip(&stencil_shift) {
                     let (s, e) = (
                         grid.cell_start[sc.cell as usize],
