@@ -1576,7 +1576,13 @@ impl Simulation {
                 let mut d = p.pos[i] - p.pos[j];
                 for a in 0..3 {
                     if periodic[a] {
-                        d[a] -= (d[a] / l[a]).round() * l[a];
+                        // Bonded grains are far closer than half a box: skip the libm call
+                        // (below one half it rounds to a zero of d's sign, and d − that = d
+                        // for d ≠ 0).
+                        let q = d[a] / l[a];
+                        if q.abs() >= 0.5 || q.is_nan() || d[a] == 0.0 {
+                            d[a] -= q.round() * l[a];
+                        }
                     }
                 }
                 let dist = d.norm();
@@ -1826,6 +1832,12 @@ fn wall_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
     let (out, mesh_hits, near) = (&mut buf.out, &mut buf.hits, &mut buf.near);
     out.clear();
     let old = x.old;
+    // Candidates and old contacts are both sorted by (particle, wall, image): a cursor walks
+    // the old ones along (one search per chunk, not per candidate).
+    let mut lo = chunk.first().map_or(0, |c| {
+        let key = (c.particle, c.wall, c.shift);
+        old.partition_point(|o| (o.particle, o.wall, o.shift) < key)
+    });
     for c in chunk {
         let i = c.particle as usize;
         let w = &x.walls[c.wall as usize];
@@ -1874,7 +1886,9 @@ fn wall_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
         }
         // Old contacts of this (particle, wall, image), for history matching.
         let key = (c.particle, c.wall, c.shift);
-        let lo = old.partition_point(|o| (o.particle, o.wall, o.shift) < key);
+        while lo < old.len() && (old[lo].particle, old[lo].wall, old[lo].shift) < key {
+            lo += 1;
+        }
         let mut hi = lo;
         while hi < old.len() && (old[hi].particle, old[hi].wall, old[hi].shift) == key {
             hi += 1;
