@@ -377,6 +377,53 @@ fn predict_says_when_the_warmup_cap_left_too_few_blocks_to_test() {
     assert!(json["draught_n"]["mean"].as_f64().unwrap() > 0.0);
 }
 
+/// The engine's speed-ups must not move a bit of the physics: a calibration-cache run (its
+/// name carries its settings) is reproduced exactly, so the shipped calibration stays what
+/// `twin predict` computes.
+#[test]
+fn predict_reproduces_a_calibration_cache_run_bit_for_bit() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let cache = root.join(
+        "docs/calibration/runs/twin-d0.80-L0.40-settle12-w1.20-A0.0060-s8.000-f12.5-v4-seed3.json",
+    );
+    let cached: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cache).unwrap()).unwrap();
+    let out = succeed(twin().args([
+        "--log",
+        "error",
+        "predict",
+        "--frequency",
+        "12.5",
+        "--speed",
+        "4",
+        "--seed",
+        "3",
+        "--amplitude",
+        "0.006",
+        "--dimers",
+        "0.8",
+        "--tile-length",
+        "0.4",
+        "--max-warmup",
+        "12",
+        "--window",
+        "1.2",
+        "--format",
+        "json",
+    ]));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (now, then) = (
+        json["draught_n"]["mean"].as_f64().unwrap(),
+        cached["draught"].as_f64().unwrap(),
+    );
+    assert_eq!(
+        now.to_bits(),
+        then.to_bits(),
+        "draught {now} N against the cache's {then} N: the physics changed, so the calibration \
+         caches must be run again (`twin calibrate-field --verify --seeds 6`)"
+    );
+}
+
 #[test]
 fn predict_refuses_a_stiffness_scale_that_does_not_soften() {
     for bad in [
