@@ -1284,30 +1284,29 @@ impl Simulation {
         }
         self.shares_stale = true;
         let law = self.law;
-        self.wall_pass();
-        let Particles {
-            pos,
-            vel,
-            omega,
-            force,
-            torque,
-            radius,
-            mass,
-            material,
-            ..
-        } = &mut self.particles;
-        let pl = &mut self.pairs;
+        // Wall contacts, pair contacts and bonds read the same state and write apart, so
+        // they run in one parallel region (one wait between threads instead of three). What
+        // they write is moved out of `self` meanwhile, so the rest can be read shared.
+        let nwall = self.wall_buf_count();
+        let mut pl = std::mem::take(&mut self.pairs);
+        let mut bufs = std::mem::take(&mut self.wall_bufs);
+        let mut bonds = std::mem::take(&mut self.bonds);
+        let mut bond_out = std::mem::take(&mut self.bond_out);
+        let mut force = std::mem::take(&mut self.particles.force);
+        let mut torque = std::mem::take(&mut self.particles.torque);
+        let this = &*self;
+        let p = &this.particles;
         let ctx = PairContext {
-            pos: Shared::from_ref(pos),
-            vel: Shared::from_ref(vel),
-            omega: Shared::from_ref(omega),
-            radius,
-            mass,
-            material,
-            mats: &self.materials,
-            shift_table: &self.shift_table,
-            dt: self.dt,
-            short: &self.short_contacts,
+            pos: Shared::from_ref(&p.pos),
+            vel: Shared::from_ref(&p.vel),
+            omega: Shared::from_ref(&p.omega),
+            radius: &p.radius,
+            mass: &p.mass,
+            material: &p.material,
+            mats: &this.materials,
+            shift_table: &this.shift_table,
+            dt: this.dt,
+            short: &this.short_contacts,
             start: &pl.start,
             js: &pl.j,
             shifts: &pl.shift,
@@ -1322,7 +1321,29 @@ impl Simulation {
             torque: &mut torque[..],
             ring: &[],
         };
-        self.stats.pair_contacts = law.dispatch(PairLoop { ctx: &ctx, all });
+        let wctx = this.wall_context();
+        let (pair_contacts, ()) = rayon::join(
+            || law.dispatch(PairLoop { ctx: &ctx, all }),
+            || {
+                rayon::join(
+                    || {
+                        law.dispatch(WallLoop {
+                            ctx: &wctx,
+                            bufs: &mut bufs[..nwall],
+                        })
+                    },
+                    || this.bond_compute(&mut bonds, &mut bond_out),
+                );
+            },
+        );
+        self.pairs = pl;
+        self.wall_bufs = bufs;
+        self.bonds = bonds;
+        self.bond_out = bond_out;
+        self.particles.force = force;
+        self.particles.torque = torque;
+        self.stats.pair_contacts = pair_contacts;
+        self.collect_wall_contacts(nwall);
 
         // Bonds add to particles in bond order, after the wall contacts: apply both here.
         let with_bonds = !self.bonds.is_empty();
@@ -1333,7 +1354,7 @@ impl Simulation {
                 p.force[i] += c.force;
                 p.torque[i] += c.torque;
             }
-            self.bond_forces();
+            self.bond_apply();
         }
         let wall_contacts: &[WallContact] = if with_bonds { &[] } else { &self.wall_contacts };
         let p = &mut self.particles;
@@ -1397,12 +1418,29 @@ impl Simulation {
     /// The particle–wall contacts of this step (in parallel over the candidates), which
     /// become the wall contacts the sums read; the last step's give their histories.
     fn wall_pass(&mut self) {
+        let nwall = self.wall_buf_count();
+        let mut bufs = std::mem::take(&mut self.wall_bufs);
+        self.law.dispatch(WallLoop {
+            ctx: &self.wall_context(),
+            bufs: &mut bufs[..nwall],
+        });
+        self.wall_bufs = bufs;
+        self.collect_wall_contacts(nwall);
+    }
+
+    /// How many chunks the wall candidates make, with a buffer ready for each.
+    fn wall_buf_count(&mut self) -> usize {
         let nwall = self.candidates.len().div_ceil(WALL_CHUNK);
         if self.wall_bufs.len() < nwall {
             self.wall_bufs.resize_with(nwall, Default::default);
         }
+        nwall
+    }
+
+    /// What the wall-contact loop reads.
+    fn wall_context(&self) -> WallContext<'_> {
         let p = &self.particles;
-        let wctx = WallContext {
+        WallContext {
             pos: &p.pos,
             vel: &p.vel,
             omega: &p.omega,
@@ -1421,11 +1459,12 @@ impl Simulation {
             ref_pos: &self.ref_pos,
             wall_moved: &self.wall_moved,
             candidates: &self.candidates,
-        };
-        self.law.dispatch(WallLoop {
-            ctx: &wctx,
-            bufs: &mut self.wall_bufs[..nwall],
-        });
+        }
+    }
+
+    /// The wall loop's chunks' contacts, in order, become the wall contacts (the old ones are
+    /// kept for their buffer).
+    fn collect_wall_contacts(&mut self, nwall: usize) {
         let mut results = std::mem::take(&mut self.wall_results);
         results.clear();
         for b in &self.wall_bufs[..nwall] {
@@ -1549,11 +1588,12 @@ impl Simulation {
     /// Bonds per parallel job: enough to pay for a job (a bond update is a few hundred ns).
     const BOND_CHUNK: usize = 128;
 
-    /// Parallel bonds: each bond's update in parallel (a bond owns its state), then their
-    /// forces added in bond order, so the sums, and the bits, do not depend on the threads.
-    fn bond_forces(&mut self) {
+    /// Parallel bonds: each bond's update in parallel (a bond owns its state) into `out`;
+    /// [`Simulation::bond_apply`] adds them in bond order, so the sums, and the bits, do not
+    /// depend on the threads.
+    fn bond_compute(&self, bonds: &mut [BondEntry], out: &mut Vec<Option<BondForce>>) {
         use rayon::prelude::*;
-        if self.bonds.is_empty() {
+        if bonds.is_empty() {
             return;
         }
         let dt = self.dt;
@@ -1561,9 +1601,8 @@ impl Simulation {
         let periodic = self.domain.periodic;
         let p = &self.particles;
         let params = &self.bond_params;
-        let mut out = std::mem::take(&mut self.bond_out);
-        out.resize(self.bonds.len(), None);
-        self.bonds
+        out.resize(bonds.len(), None);
+        bonds
             .par_iter_mut()
             .zip(out.par_iter_mut())
             .with_min_len(Self::BOND_CHUNK)
@@ -1605,9 +1644,13 @@ impl Simulation {
                 };
                 *o = Some(params[b.params as usize].update(&mut b.state, &k, dt));
             });
+    }
+
+    /// Adds the bonds' forces of [`Simulation::bond_compute`] to their particles, in bond order.
+    fn bond_apply(&mut self) {
         let p = &mut self.particles;
         let mut broke = 0;
-        for (b, f) in self.bonds.iter().zip(&out) {
+        for (b, f) in self.bonds.iter().zip(&self.bond_out) {
             let Some(f) = f else { continue };
             let (i, j) = (b.i as usize, b.j as usize);
             broke += u64::from(f.broke);
@@ -1616,7 +1659,6 @@ impl Simulation {
             p.torque[i] += f.torque_i;
             p.torque[j] += f.torque_j;
         }
-        self.bond_out = out;
         self.bonds_broken += broke;
     }
 
