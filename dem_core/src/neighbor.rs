@@ -374,49 +374,34 @@ pub(crate) fn build_pairs(
                         grid.cell_start[sc.cell as usize + 1],
                     );
                     // Each unordered pair once, owned by the lower index: a cell's particles
-                    // are contiguous, so j > i cuts the range (empty for lower cells).
+                    // are contiguous, so j > i cuts the range. Only a grid with a two-cell
+                    // periodic axis comes here, and there every cell takes the nearest image.
                     let first = (i as u32 + 1).max(s);
-                    if sc.nearest == 0 {
-                        // Every j is written and kept only when within the cut-off: no
-                        // hard-to-predict branch in this, the rebuild's hottest loop.
-                        for j in first..e {
-                            let ju = j as usize;
-                            let d = xi - (p.pos[ju] + shift);
-                            let cut = ri + p.radius[ju] + skin;
-                            let keep = (d.norm_squared() < cut * cut) as usize;
-                            let len = js.len();
-                            js.push(j);
-                            shifts.push(sc.code);
-                            js.truncate(len + keep);
-                            shifts.truncate(len + keep);
-                        }
-                    } else {
-                        let (fx, fy, fz) = crate::domain::decode_image(sc.code);
-                        for j in first..e {
-                            let ju = j as usize;
-                            let mut img = [fx, fy, fz];
-                            let mut d = xi - p.pos[ju];
-                            for a in 0..3 {
-                                if sc.nearest & (1 << a) != 0 {
-                                    // Positions are wrapped, so |d| < L and one shift suffices.
-                                    let half = 0.5 * lengths[a];
-                                    img[a] = if d[a] > half {
-                                        1
-                                    } else if d[a] < -half {
-                                        -1
-                                    } else {
-                                        0
-                                    };
-                                    d[a] -= img[a] as f64 * lengths[a];
+                    let (fx, fy, fz) = crate::domain::decode_image(sc.code);
+                    for j in first..e {
+                        let ju = j as usize;
+                        let mut img = [fx, fy, fz];
+                        let mut d = xi - p.pos[ju];
+                        for a in 0..3 {
+                            if sc.nearest & (1 << a) != 0 {
+                                // Positions are wrapped, so |d| < L and one shift suffices.
+                                let half = 0.5 * lengths[a];
+                                img[a] = if d[a] > half {
+                                    1
+                                } else if d[a] < -half {
+                                    -1
                                 } else {
-                                    d[a] -= shift[a];
-                                }
+                                    0
+                                };
+                                d[a] -= img[a] as f64 * lengths[a];
+                            } else {
+                                d[a] -= shift[a];
                             }
-                            let cut = ri + p.radius[ju] + skin;
-                            if d.norm_squared() < cut * cut {
-                                js.push(j);
-                                shifts.push(image_code(img[0], img[1], img[2]));
-                            }
+                        }
+                        let cut = ri + p.radius[ju] + skin;
+                        if d.norm_squared() < cut * cut {
+                            js.push(j);
+                            shifts.push(image_code(img[0], img[1], img[2]));
                         }
                     }
                 }
