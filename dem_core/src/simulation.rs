@@ -428,7 +428,7 @@ impl SimulationBuilder {
             pairs: PairList::default(),
             candidates: Vec::new(),
             candidate_tris: Vec::new(),
-            candidate_reach: Vec::new(),
+            candidate_dist_bound: Vec::new(),
             wall_moved: Vec::new(),
             wall_contacts: Vec::new(),
             wall_results: Vec::new(),
@@ -585,7 +585,7 @@ pub struct Simulation {
     candidate_tris: Vec<u32>,
     /// Per candidate triangle, a lower bound on its distance from the particle's centre at
     /// the reference positions (`ref_pos`, the walls at their last build), m.
-    candidate_reach: Vec<f64>,
+    candidate_dist_bound: Vec<f64>,
     /// Per wall, the largest displacement of any of its points since its last build (this
     /// step's, set by `advance`).
     wall_moved: Vec<f64>,
@@ -1241,12 +1241,12 @@ impl Simulation {
         all.sort_unstable_by_key(|e| (e.0, e.1, e.2));
         let mut cands = Vec::with_capacity(all.len());
         let total = per_wall.iter().map(|w| w.1.len()).sum();
-        let (mut tris, mut reach) = (Vec::with_capacity(total), Vec::with_capacity(total));
+        let (mut tris, mut bound) = (Vec::with_capacity(total), Vec::with_capacity(total));
         for (i, wi, s, a, b) in all {
             let start = tris.len() as u32;
             let w = &per_wall[wi as usize];
             tris.extend_from_slice(&w.1[a as usize..b as usize]);
-            reach.extend_from_slice(&w.2[a as usize..b as usize]);
+            bound.extend_from_slice(&w.2[a as usize..b as usize]);
             cands.push(WallCandidate {
                 particle: i,
                 wall: wi,
@@ -1262,7 +1262,7 @@ impl Simulation {
         self.wall_moved.resize(self.walls.len(), 0.0);
         self.candidates = cands;
         self.candidate_tris = tris;
-        self.candidate_reach = reach;
+        self.candidate_dist_bound = bound;
     }
 
     /// Forces and torques of the current configuration; with `kick`, also the closing
@@ -1455,7 +1455,7 @@ impl Simulation {
             max_gap: self.max_gap,
             old: &self.wall_contacts,
             tris: &self.candidate_tris,
-            reach: &self.candidate_reach,
+            dist_bound: &self.candidate_dist_bound,
             ref_pos: &self.ref_pos,
             wall_moved: &self.wall_moved,
             candidates: &self.candidates,
@@ -1839,7 +1839,7 @@ struct WallContext<'a> {
     old: &'a [WallContact],
     tris: &'a [u32],
     /// Per candidate triangle, the lower bound on its distance at the reference positions.
-    reach: &'a [f64],
+    dist_bound: &'a [f64],
     ref_pos: &'a [Vec3],
     /// Per wall, how far it has moved since its last build.
     wall_moved: &'a [f64],
@@ -1919,7 +1919,7 @@ fn wall_chunk<N: NormalSide, T: TangentialSide, R: RollingSide>(
                 near.extend(
                     x.tris[a..b]
                         .iter()
-                        .zip(&x.reach[a..b])
+                        .zip(&x.dist_bound[a..b])
                         .filter(|&(_, &d)| reach.is_nan() || d < reach)
                         .map(|(&t, _)| t),
                 );
@@ -2937,6 +2937,17 @@ struct TriangleBins {
 /// computed closest point, so the test never drops a triangle the exact test would keep.
 const BOX_TEST_SLACK_M: f64 = 1e-9;
 
+/// Whether `c` lies farther than `margin` outside the box (lo, hi) on some axis.
+#[inline(always)]
+fn outside_box(c: Vec3, lo: Vec3, hi: Vec3, margin: f64) -> bool {
+    c.x < lo.x - margin
+        || c.y < lo.y - margin
+        || c.z < lo.z - margin
+        || c.x > hi.x + margin
+        || c.y > hi.y + margin
+        || c.z > hi.z + margin
+}
+
 /// A wall's candidates: per particle and image the range in the two lists that follow, the
 /// triangles (ascending) and a lower bound on each one's distance from the particle at its
 /// reference position.
@@ -2970,7 +2981,7 @@ fn mesh_candidates(
     let parts: Vec<MeshCandidates> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
         .map(|chunk| {
-            let (mut found, mut tris, mut reach) = (Vec::new(), Vec::new(), Vec::new());
+            let (mut found, mut tris, mut bound) = (Vec::new(), Vec::new(), Vec::new());
             for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(n) {
                 let x = p.pos[i];
                 let off = ref_pos.get(i).map_or(f64::INFINITY, |x0| (x - x0).norm());
@@ -2978,25 +2989,13 @@ fn mesh_candidates(
                 let rb = r + BOX_TEST_SLACK_M;
                 for &(code, shift) in &images {
                     let c = x + shift;
-                    if c.x < lo.x
-                        || c.y < lo.y
-                        || c.z < lo.z
-                        || c.x > hi.x
-                        || c.y > hi.y
-                        || c.z > hi.z
-                    {
+                    if outside_box(c, lo, hi, 0.0) {
                         continue;
                     }
                     let start = tris.len() as u32;
                     for &t in bins.near(&c) {
                         let (bl, bh) = bins.boxes[t as usize];
-                        if c.x < bl.x - rb
-                            || c.y < bl.y - rb
-                            || c.z < bl.z - rb
-                            || c.x > bh.x + rb
-                            || c.y > bh.y + rb
-                            || c.z > bh.z + rb
-                        {
+                        if outside_box(c, bl, bh, rb) {
                             continue;
                         }
                         let [a, b, cc] = mesh.triangles()[t as usize];
@@ -3009,7 +3008,7 @@ fn mesh_candidates(
                         let d2 = (q - c).norm_squared();
                         if d2 < r * r {
                             tris.push(t);
-                            reach.push(d2.sqrt() - off);
+                            bound.push(d2.sqrt() - off);
                         }
                     }
                     if tris.len() as u32 > start {
@@ -3017,12 +3016,12 @@ fn mesh_candidates(
                     }
                 }
             }
-            (found, tris, reach)
+            (found, tris, bound)
         })
         .collect();
     let mut found = Vec::with_capacity(parts.iter().map(|q| q.0.len()).sum());
     let mut tris = Vec::with_capacity(parts.iter().map(|q| q.1.len()).sum());
-    let mut reach = Vec::with_capacity(tris.capacity());
+    let mut bound = Vec::with_capacity(tris.capacity());
     for (f, t, d) in parts {
         let off = tris.len() as u32;
         found.extend(
@@ -3030,9 +3029,9 @@ fn mesh_candidates(
                 .map(|(i, code, a, b)| (i, code, a + off, b + off)),
         );
         tris.extend(t);
-        reach.extend(d);
+        bound.extend(d);
     }
-    (found, tris, reach)
+    (found, tris, bound)
 }
 
 impl TriangleBins {
@@ -3169,7 +3168,7 @@ mod tests {
         let ref_pos: Vec<Vec3> = (0..p.len())
             .map(|i| p.pos[i] + Vec3::new(0.0, 0.0, if i % 2 == 0 { 0.0 } else { 0.003 }))
             .collect();
-        let (found, tris, reach) =
+        let (found, tris, bound) =
             mesh_candidates(mesh, &pos, &p, &ref_pos, &domain, p.max_radius(), skin);
         let images = image_shifts(&domain, Vec3::repeat(-3.0), Vec3::repeat(3.0));
         let mut expected = Vec::new();
@@ -3218,11 +3217,11 @@ mod tests {
                 // A lower bound on the distance from the reference position, and a tight one.
                 let d = (q - c).norm();
                 assert!(
-                    reach[k] <= d + 1e-12,
+                    bound[k] <= d + 1e-12,
                     "bound {} above distance {d}",
-                    reach[k]
+                    bound[k]
                 );
-                assert!(reach[k] >= d - 2.0 * off - 1e-12);
+                assert!(bound[k] >= d - 2.0 * off - 1e-12);
             }
         }
     }
