@@ -13,15 +13,16 @@
 //! contacts; the pair contacts; the per-particle sums with the closing half kick, next to
 //! the walls' loads. The pair pass runs the contact law resolved once per step to concrete parts
 //! (`ContactLaw::dispatch`), and for the Hertz–Mindlin laws of the benchmark and the clay's
-//! hysteretic law two contacts at a time in SIMD lanes (`contact::lanes`, same operations,
-//! same bits). Each pair's owner
+//! hysteretic law several contacts at a time in SIMD lanes (`contact::lanes`, same
+//! operations, same bits). Each pair's owner
 //! (its lower index) sums its force in place; the partner's share goes to a slot in the
 //! partner's order, so the sum pass reads it contiguously. Pair histories are stored field
 //! by field and a law streams only the fields it uses. The lane pass takes every candidate
 //! pair into its batch without a branch (keeping those within touching distance or touching
-//! in the last step) and computes the kinematics' square roots and divisions two at a time.
-//! On x86-64 CPUs with AVX2 the pair and sum passes run a copy compiled for AVX2: the same
-//! operations in VEX form (no fused multiply-adds), so the same bits on any x86-64 CPU.
+//! in the last step) and computes the kinematics' square roots and divisions on all lanes at
+//! once: two (SSE2), or four on x86-64 CPUs with AVX2, where the pair and sum passes run a
+//! copy compiled for AVX2. The same operations in 128- or 256-bit VEX form (no fused
+//! multiply-adds) give the same bits on any x86-64 CPU.
 //! [`Simulation::run_with`] (and `run`) take a one-pass step (without bonds, on one thread
 //! or with at least 20,000 particles per thread; smaller beds fit in cache and share work
 //! better in the two-pass form): the wall
@@ -37,7 +38,7 @@
 //! a two-pass step loses a third to memory traffic.
 
 use crate::bond::{BondForce, BondKinematics, BondState, ParallelBond};
-use crate::contact::lanes::{Kin2, F2, V2};
+use crate::contact::lanes::{Kin, Lane, MAX_LANES, V3};
 use crate::contact::{
     ContactHistory, ContactKinematics, ContactLaw, HistoryColumns, HistorySlice, Kernel,
     KernelUser, LaneLaw, NormalSide, RollingSide, TangentialSide,
@@ -52,7 +53,6 @@ use crate::wall::{Wall, WallLoad, WallShape};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
-use wide::CmpGt;
 
 type Vec3 = Vector3<f64>;
 
@@ -446,6 +446,7 @@ impl SimulationBuilder {
             warnings: Vec::new(),
             sweep: None,
             one_pass: None,
+            simd: SimdLimit::Best,
             shares_stale: true,
         };
         let r_max = sim.particles.max_radius().max(0.0);
@@ -613,9 +614,23 @@ pub struct Simulation {
     sweep: Option<SweepPlan>,
     /// Forces (`Some`) or leaves to the size rule (`None`) the one-pass step in `run`.
     one_pass: Option<bool>,
+    /// The widest SIMD path the pair loop may take.
+    simd: SimdLimit,
     /// The two-pass step has run since the shared share array was last cleared of the ring
     /// pairs' slots.
     shares_stale: bool,
+}
+
+/// The widest SIMD path the pair loop may take (where the CPU has it). Every path gives the
+/// same bits: the lanes run the scalar operations, and no path fuses a multiply and an add.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum SimdLimit {
+    /// Two lanes in SSE2 registers (any x86-64 CPU; other CPUs take this path always).
+    Sse2,
+    /// Four lanes in AVX registers, with AVX2.
+    Avx2,
+    /// The widest there is: four lanes with AVX-512 VL's 32 registers, else as `Avx2`.
+    Best,
 }
 
 /// What [`Simulation::settle`] counts as motion.
@@ -952,6 +967,12 @@ impl Simulation {
     /// bits either way; this is for tests and benchmarks.
     pub fn set_one_pass(&mut self, one_pass: Option<bool>) {
         self.one_pass = one_pass;
+    }
+
+    /// Caps the SIMD path of the pair loop (default [`SimdLimit::Best`]: the widest the CPU
+    /// has). Results are the same bits on every path; this is for tests and benchmarks.
+    pub fn set_simd_limit(&mut self, limit: SimdLimit) {
+        self.simd = limit;
     }
 
     /// Runs until the `measure`d energy per particle is below `tol` · m g r of the mean grain,
@@ -1306,6 +1327,7 @@ impl Simulation {
             mats: &this.materials,
             shift_table: &this.shift_table,
             dt: this.dt,
+            simd: this.simd,
             short: &this.short_contacts,
             start: &pl.start,
             js: &pl.j,
@@ -1541,6 +1563,7 @@ impl Simulation {
             mats: &self.materials,
             shift_table: &self.shift_table,
             dt: self.dt,
+            simd: self.simd,
             short: &self.short_contacts,
             start: &pl.start,
             js: &pl.j,
@@ -2064,6 +2087,7 @@ struct PairContext<'a> {
     mats: &'a MaterialTable,
     shift_table: &'a [Vec3; 27],
     dt: f64,
+    simd: SimdLimit,
     short: &'a AtomicU64,
     start: &'a [u32],
     js: &'a [u32],
@@ -2152,12 +2176,12 @@ impl KernelUser for PairLoop<'_, '_> {
     }
 }
 
-/// Contacts gathered for the two-lane kernel, at most this many at a time.
+/// Contacts gathered for the lane kernels, at most this many at a time.
 const BATCH: usize = 64;
 
 /// Pairs of a chunk within touching distance (`|d|² < (ri + rj)²`) or touching in the last
-/// step, with what their kinematics need, gathered by the scalar pass for the lane pass (which takes the square
-/// roots and divisions two at a time).
+/// step, with what their kinematics need, gathered by the scalar pass for the lane pass (which
+/// takes the square roots and divisions on all lanes at once).
 struct Batch {
     len: usize,
     d: [[f64; 3]; BATCH],
@@ -2201,24 +2225,29 @@ thread_local! {
     static BATCHES: std::cell::RefCell<Box<Batch>> = std::cell::RefCell::new(Batch::new());
 }
 
-/// [`pair_chunk`] for kernels with a two-contact form: the scalar pass finds the pairs within
+/// [`pair_chunk`] for kernels with a lane form: the scalar pass finds the pairs within
 /// touching distance, the lane pass computes their kinematics (the same operations as
-/// `pair_chunk`) and the law two contacts at a time, and the sums are taken in pair order,
-/// so the results are those of `pair_chunk` bit for bit.
+/// `pair_chunk`) and the law on several contacts at a time (four with AVX2, else two), and
+/// the sums are taken in pair order, so the results are those of `pair_chunk` bit for bit.
 fn pair_chunk_lanes<L: LaneLaw>(law: &L, c: &PairContext, job: PairJob) -> usize {
     BATCHES.with(|cell| {
         let b = &mut cell.borrow_mut();
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if c.simd >= SimdLimit::Best && std::arch::is_x86_feature_detected!("avx512vl") {
+            // SAFETY: the CPU has AVX-512 VL (and so F and AVX2), checked just above.
+            return unsafe { pair_chunk_batched_avx512(law, c, job, b) };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if c.simd >= SimdLimit::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above.
             return unsafe { pair_chunk_batched_avx2(law, c, job, b) };
         }
-        pair_chunk_batched(law, c, job, b)
+        pair_chunk_batched::<L, wide::f64x2>(law, c, job, b)
     })
 }
 
-/// [`pair_chunk_batched`] compiled for AVX2 (three-operand VEX forms of the same SSE2
-/// operations: no fused multiply-adds, so the same bits).
+/// [`pair_chunk_batched`] compiled for AVX2, on four lanes (the 256-bit and three-operand
+/// VEX forms of the same SSE2 operations: no fused multiply-adds, so the same bits).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn pair_chunk_batched_avx2<L: LaneLaw>(
@@ -2227,11 +2256,29 @@ fn pair_chunk_batched_avx2<L: LaneLaw>(
     job: PairJob,
     b: &mut Batch,
 ) -> usize {
-    pair_chunk_batched(law, c, job, b)
+    pair_chunk_batched::<L, crate::contact::lanes::F4>(law, c, job, b)
+}
+
+/// [`pair_chunk_batched_avx2`] with AVX-512 VL's 32 vector registers for the same 256-bit
+/// operations (EVEX forms; fewer spills of the four-lane kernel's many live values).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+fn pair_chunk_batched_avx512<L: LaneLaw>(
+    law: &L,
+    c: &PairContext,
+    job: PairJob,
+    b: &mut Batch,
+) -> usize {
+    pair_chunk_batched::<L, crate::contact::lanes::F4>(law, c, job, b)
 }
 
 #[inline(always)]
-fn pair_chunk_batched<L: LaneLaw>(law: &L, c: &PairContext, job: PairJob, b: &mut Batch) -> usize {
+fn pair_chunk_batched<L: LaneLaw, F: Lane>(
+    law: &L,
+    c: &PairContext,
+    job: PairJob,
+    b: &mut Batch,
+) -> usize {
     let PairJob {
         i0,
         hist,
@@ -2299,19 +2346,19 @@ fn pair_chunk_batched<L: LaneLaw>(law: &L, c: &PairContext, job: PairJob, b: &mu
             b.owner[e] = li as u32;
             b.len = e + keep;
             if b.len == BATCH {
-                count += flush_lanes(law, c, b, &mut hist, force, torque, ring);
+                count += flush_lanes::<L, F>(law, c, b, &mut hist, force, torque, ring);
             }
         }
     }
-    count += flush_lanes(law, c, b, &mut hist, force, torque, ring);
+    count += flush_lanes::<L, F>(law, c, b, &mut hist, force, torque, ring);
     count
 }
 
-/// Evaluates the batched pairs two at a time, then adds up the touching ones in batch
+/// Evaluates the batched pairs `F::N` at a time, then adds up the touching ones in batch
 /// (= pair) order; a pair whose overlap is zero or less ends its contact, as in
 /// `pair_chunk`. Returns the touching pairs.
 #[inline(always)]
-fn flush_lanes<L: LaneLaw>(
+fn flush_lanes<L: LaneLaw, F: Lane>(
     law: &L,
     c: &PairContext,
     b: &mut Batch,
@@ -2320,32 +2367,34 @@ fn flush_lanes<L: LaneLaw>(
     torque: &mut [Vec3],
     ring: &[PartnerShare],
 ) -> usize {
-    let dt = F2::splat(c.dt);
-    let half = F2::splat(0.5);
+    let dt = F::splat(c.dt);
+    let half = F::splat(0.5);
     let mut count = 0;
     let mut e = 0;
     while e < b.len {
-        // An odd last contact runs in both lanes; only lane 0 is kept.
-        let (a, z) = (e, (e + 1).min(b.len - 1));
-        let two = |x: &[f64; BATCH]| F2::new([x[a], x[z]]);
-        let two3 = |x: &[[f64; 3]; BATCH]| V2::new(x[a], x[z]);
+        // The last group may be short: its missing lanes repeat its last contact, and only
+        // the first `live` lanes are kept.
+        let live = F::N.min(b.len - e);
+        let q: [usize; MAX_LANES] = std::array::from_fn(|l| e + l.min(live - 1));
+        let each = |x: &[f64; BATCH]| F::from_fn(|l| x[q[l]]);
+        let each3 = |x: &[[f64; 3]; BATCH]| V3::<F>::from_fn(|l| x[q[l]]);
         // The kinematics of `pair_chunk`, operation for operation.
-        let (ri, rj) = (two(&b.ri), two(&b.rj));
-        let dist2 = two(&b.dist2);
+        let (ri, rj) = (each(&b.ri), each(&b.rj));
+        let dist2 = each(&b.dist2);
         let dist = dist2.sqrt();
         let rs = ri + rj;
         let overlap = rs - dist;
         // `pair_chunk`'s two tests: within touching distance, and a positive overlap.
-        let touching = ((rs * rs).cmp_gt(dist2) & overlap.cmp_gt(F2::ZERO)).move_mask();
-        let nrm = two3(&b.d).scale(F2::ONE / dist);
+        let touching = ((rs * rs).cmp_gt(dist2) & overlap.cmp_gt(F::zero())).move_mask();
+        let nrm = each3(&b.d).scale(F::splat(1.0) / dist);
         let r_eff = ri * rj / rs;
         let li = ri - half * overlap;
         let lj = rj - half * overlap;
-        let (wi, wj) = (two3(&b.wi), two3(&b.wj));
-        let vrel = two3(&b.dv).sub(wi.scale(li).add(wj.scale(lj)).cross(nrm));
+        let (wi, wj) = (each3(&b.wi), each3(&b.wj));
+        let vrel = each3(&b.dv).sub(wi.scale(li).add(wj.scale(lj)).cross(nrm));
         let vn = vrel.dot(nrm);
-        let (mi, mj) = (two(&b.mi), two(&b.mj));
-        let k = Kin2 {
+        let (mi, mj) = (each(&b.mi), each(&b.mj));
+        let k = Kin {
             normal: nrm,
             overlap,
             r_eff,
@@ -2354,11 +2403,12 @@ fn flush_lanes<L: LaneLaw>(
             vt: vrel.sub(nrm.scale(vn)),
             omega_rel: wi.sub(wj),
         };
-        let pair = |q: usize| c.mats.pair(b.pair[q].0, b.pair[q].1);
-        let (ka, kz) = (b.kl[a] as usize, b.kl[z] as usize);
-        let mut h = law.load2(hist, ka, kz);
-        let out = law.lanes(&k, li, lj, pair(a), pair(z), &mut h, dt);
-        for (lane, q) in [a, z].into_iter().enumerate().take(z + 1 - a) {
+        let pairs: [_; MAX_LANES] =
+            std::array::from_fn(|l| c.mats.pair(b.pair[q[l]].0, b.pair[q[l]].1));
+        let ks: [usize; MAX_LANES] = std::array::from_fn(|l| b.kl[q[l]] as usize);
+        let mut h = law.load::<F>(hist, &ks);
+        let out = law.lanes(&k, li, lj, &pairs, &mut h, dt);
+        for (lane, &q) in q.iter().enumerate().take(live) {
             let kl = b.kl[q] as usize;
             if touching & (1 << lane) == 0 {
                 // Apart, or the overlap rounds to zero or less: as in `pair_chunk`.
@@ -2382,7 +2432,7 @@ fn flush_lanes<L: LaneLaw>(
                 Vec3::from(out.torque_j.lane(lane)),
             );
         }
-        e += 2;
+        e += F::N;
     }
     b.len = 0;
     count

@@ -357,6 +357,91 @@ fn results_are_bit_identical_for_any_thread_count() {
 }
 
 #[test]
+fn results_are_bit_identical_on_every_simd_path() {
+    // The pair loop's lane kernels (two lanes in SSE2, four with AVX2, four with AVX-512's
+    // registers) against each other, on both laws with a lane form: the benchmark's
+    // Hertz–Mindlin (case B, the blade cutting) and the clay's hysteretic law with cohesion
+    // (the bench bed thrown down onto the floor, so contacts load, unload and slide).
+    use dem_core::contact::{
+        CohesionArea, CohesionModel, HystereticNormal, LinearCohesion, MindlinTangential,
+        TangentialForm,
+    };
+    use dem_core::simulation::SimdLimit;
+    let hertz_mindlin = || {
+        let blade = TriMesh::read_stl(&mut Cursor::new(BLADE)).unwrap();
+        bench_case::case_b(
+            bench_bed(),
+            blade,
+            RollingModel::from_name("epsd2").unwrap(),
+        )
+        .unwrap()
+    };
+    let clay = || {
+        let mut m = soil(5e7, 0.3, 0.5, 0.2);
+        m.yield_strength = 2e6;
+        let law = ContactLaw {
+            normal: NormalModel::Hysteretic(HystereticNormal {
+                stiffness_factor: None,
+                damping_factor: 0.5,
+            }),
+            tangential: TangentialModel::Mindlin(MindlinTangential {
+                form: TangentialForm::Incremental,
+            }),
+            rolling: RollingModel::ElasticPlastic(ElasticPlasticRolling {}),
+            cohesion: CohesionModel::Linear(LinearCohesion {
+                energy_density: 3e5,
+                area: CohesionArea::V2,
+            }),
+        };
+        let bed: Vec<ParticleInit> = bench_bed()
+            .into_iter()
+            .map(|p| ParticleInit {
+                vel: Vec3::new(0.1, 0.0, -0.5),
+                ..p
+            })
+            .collect();
+        SimulationBuilder::new(
+            MaterialTable::new(vec![m], &[]).unwrap(),
+            law,
+            bench_case::DOMAIN,
+        )
+        .skin(1e-3)
+        .wall(Wall::plane("floor", Vec3::zeros(), Vec3::z(), 0))
+        .particles(bed)
+        .build()
+        .unwrap()
+    };
+    for (name, make) in [
+        ("Hertz-Mindlin", &hertz_mindlin as &dyn Fn() -> Simulation),
+        ("clay", &clay),
+    ] {
+        let run = |limit: SimdLimit| {
+            let mut sim = make();
+            sim.set_simd_limit(limit);
+            sim.run(400).unwrap();
+            let f = sim.wall_load(0).force;
+            (snapshot(&sim), f.map(f64::to_bits), sim.stats().rebuilds)
+        };
+        let best = run(SimdLimit::Best);
+        assert!(best.2 > 1, "{name}: the run must cross neighbour rebuilds");
+        assert!(
+            best.1 != Vector3Bits::default(),
+            "{name}: nothing touched the wall"
+        );
+        for limit in [SimdLimit::Avx2, SimdLimit::Sse2] {
+            assert!(
+                run(limit) == best,
+                "{name}: {limit:?} differs from {:?}",
+                SimdLimit::Best
+            );
+        }
+    }
+}
+
+/// The bits of a force.
+type Vector3Bits = dem_core::nalgebra::Vector3<u64>;
+
+#[test]
 fn contact_history_survives_neighbour_rebuilds() {
     // A sphere resting on a tilted plane under static friction: the tangential spring holds
     // it. Forcing many rebuilds (tiny skin) must not let it creep.

@@ -1,13 +1,15 @@
-//! Two contacts at a time: the Hertz–Mindlin laws of the benchmark (Hertz normal part,
+//! Several contacts at a time: the Hertz–Mindlin laws of the benchmark (Hertz normal part,
 //! Mindlin total form, no/cdt/epsd2 rolling) and the clay's law (hysteretic spring with
-//! linear cohesion, Mindlin incremental form, epsd2 rolling) evaluated on pairs of contacts
-//! in SIMD lanes (`wide::f64x2`: SSE2 on x86-64, plain arrays elsewhere).
+//! linear cohesion, Mindlin incremental form, epsd2 rolling) evaluated on contacts in SIMD
+//! lanes: two (`wide::f64x2`: SSE2 on x86-64, plain arrays elsewhere), or four ([`F4`], AVX)
+//! where the CPU has AVX2.
 //!
 //! A contact loop is latency-bound: each contact is a chain of square roots and divisions.
-//! Two contacts per instruction halve the arithmetic and run two chains side by side. Every
+//! N contacts per instruction divide the arithmetic by N and run N chains side by side. Every
 //! lane performs exactly the floating-point operations of the scalar parts, in the same order
 //! (branches become blends of both outcomes), so the results are bit-identical to the scalar
-//! kernel: `tests` checks it on random contacts covering every branch.
+//! kernel, whatever the lane count: `tests` checks it on random contacts covering every
+//! branch, for both lane types.
 
 use super::{
     ConstantTorqueRolling, ElasticPlasticRolling, HertzNormal, Kernel, NoRolling, RollingSide,
@@ -15,72 +17,294 @@ use super::{
 use super::{HistorySlice, HystereticLinear, MindlinIncremental, MindlinTotal};
 use super::{NormalSide, TangentialSide};
 use crate::material::PairParams;
+use std::ops::{Add, BitAnd, BitXor, Div, Mul, Not, Sub};
 use wide::{f64x2, CmpGe, CmpGt, CmpLe, CmpLt};
 
-/// Two f64 lanes.
-pub(crate) type F2 = f64x2;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use avx::F4;
+
+/// The most lanes of any [`Lane`] type.
+pub(crate) const MAX_LANES: usize = 4;
+
+/// N f64 lanes with IEEE operations per lane. Comparisons return masks (all bits set or
+/// clear per lane) of the same type. Every implementation gives, lane for lane, the bits of
+/// `wide::f64x2` on SSE2, which are those of the scalar operations.
+pub(crate) trait Lane:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + BitAnd<Output = Self>
+    + BitXor<Output = Self>
+    + Not<Output = Self>
+{
+    /// Lane count (at most [`MAX_LANES`]).
+    const N: usize;
+    /// `x` in every lane.
+    fn splat(x: f64) -> Self;
+    /// Lane `l` is `f(l)`, called for l = 0, 1, … in order.
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// Lane `l`.
+    fn lane(self, l: usize) -> f64;
+    /// Square root.
+    fn sqrt(self) -> Self;
+    /// |x| (the sign bit cleared).
+    fn abs(self) -> Self;
+    /// The larger, and `self` where `o` is NaN (`wide`'s `max`).
+    fn max(self, o: Self) -> Self;
+    /// `self > o` (false for NaN).
+    fn cmp_gt(self, o: Self) -> Self;
+    /// `self >= o`.
+    fn cmp_ge(self, o: Self) -> Self;
+    /// `self < o`.
+    fn cmp_lt(self, o: Self) -> Self;
+    /// `self <= o`.
+    fn cmp_le(self, o: Self) -> Self;
+    /// Per lane of this mask: `t` where set, else `f`.
+    fn blend(self, t: Self, f: Self) -> Self;
+    /// Bit l set where lane l of this mask is set.
+    fn move_mask(self) -> u32;
+    /// Some lane of this mask is set.
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.move_mask() != 0
+    }
+    /// Every lane of this mask is set.
+    #[inline(always)]
+    fn all(self) -> bool {
+        self.move_mask() == (1 << Self::N) - 1
+    }
+    /// 0 in every lane.
+    #[inline(always)]
+    fn zero() -> Self {
+        Self::splat(0.0)
+    }
+}
+
+impl Lane for f64x2 {
+    const N: usize = 2;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        f64x2::splat(x)
+    }
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        let a = f(0);
+        f64x2::new([a, f(1)])
+    }
+    #[inline(always)]
+    fn lane(self, l: usize) -> f64 {
+        self.to_array()[l]
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64x2::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64x2::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        f64x2::max(self, o)
+    }
+    #[inline(always)]
+    fn cmp_gt(self, o: Self) -> Self {
+        CmpGt::cmp_gt(self, o)
+    }
+    #[inline(always)]
+    fn cmp_ge(self, o: Self) -> Self {
+        CmpGe::cmp_ge(self, o)
+    }
+    #[inline(always)]
+    fn cmp_lt(self, o: Self) -> Self {
+        CmpLt::cmp_lt(self, o)
+    }
+    #[inline(always)]
+    fn cmp_le(self, o: Self) -> Self {
+        CmpLe::cmp_le(self, o)
+    }
+    #[inline(always)]
+    fn blend(self, t: Self, f: Self) -> Self {
+        f64x2::blend(self, t, f)
+    }
+    #[inline(always)]
+    fn move_mask(self) -> u32 {
+        f64x2::move_mask(self) as u32
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    //! Four lanes in one AVX register. `wide` fixes its register width when it is compiled,
+    //! so the four-lane kernel, which is chosen at run time, has its own type.
+    use super::Lane;
+    use std::arch::x86_64::*;
+    use std::ops::{Add, BitAnd, BitXor, Div, Mul, Not, Sub};
+
+    /// Four f64 lanes (AVX). Only code that has checked that the CPU has AVX2 may make one:
+    /// the pair loop's AVX2 copy (`simulation::pair_chunk_lanes`) and the tests, which check
+    /// first. Every operation is the 256-bit form of the SSE2 one `wide::f64x2` uses.
+    #[derive(Clone, Copy, Debug)]
+    #[repr(transparent)]
+    pub(crate) struct F4(__m256d);
+
+    // SAFETY, for every `unsafe` block below: AVX intrinsics on register values, sound on a
+    // CPU with AVX, which the makers of an F4 have checked (see `F4`).
+    macro_rules! binary {
+        ($tr:ident, $f:ident, $op:ident) => {
+            impl $tr for F4 {
+                type Output = F4;
+                #[inline(always)]
+                fn $f(self, o: F4) -> F4 {
+                    F4(unsafe { $op(self.0, o.0) })
+                }
+            }
+        };
+    }
+    binary!(Add, add, _mm256_add_pd);
+    binary!(Sub, sub, _mm256_sub_pd);
+    binary!(Mul, mul, _mm256_mul_pd);
+    binary!(Div, div, _mm256_div_pd);
+    binary!(BitAnd, bitand, _mm256_and_pd);
+    binary!(BitXor, bitxor, _mm256_xor_pd);
+
+    impl Not for F4 {
+        type Output = F4;
+        #[inline(always)]
+        fn not(self) -> F4 {
+            self ^ F4::splat(f64::from_bits(u64::MAX))
+        }
+    }
+
+    impl Lane for F4 {
+        const N: usize = 4;
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            F4(unsafe { _mm256_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+            let (a, b, c) = (f(0), f(1), f(2));
+            F4(unsafe { _mm256_setr_pd(a, b, c, f(3)) })
+        }
+        #[inline(always)]
+        fn lane(self, l: usize) -> f64 {
+            let a: [f64; 4] = unsafe { std::mem::transmute(self.0) };
+            a[l]
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            F4(unsafe { _mm256_sqrt_pd(self.0) })
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            self & F4::splat(f64::from_bits(i64::MAX as u64))
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            // As `wide`: maxpd gives `o` where either is NaN, so lanes where `o` is NaN
+            // take `self`.
+            unsafe {
+                let m = _mm256_max_pd(self.0, o.0);
+                F4(_mm256_blendv_pd(
+                    m,
+                    self.0,
+                    _mm256_cmp_pd::<_CMP_UNORD_Q>(o.0, o.0),
+                ))
+            }
+        }
+        #[inline(always)]
+        fn cmp_gt(self, o: Self) -> Self {
+            F4(unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn cmp_ge(self, o: Self) -> Self {
+            F4(unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn cmp_lt(self, o: Self) -> Self {
+            F4(unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn cmp_le(self, o: Self) -> Self {
+            F4(unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn blend(self, t: Self, f: Self) -> Self {
+            // Masks are all bits set or clear per lane, so the sign-bit blend equals
+            // `wide`'s bitwise one.
+            F4(unsafe { _mm256_blendv_pd(f.0, t.0, self.0) })
+        }
+        #[inline(always)]
+        fn move_mask(self) -> u32 {
+            (unsafe { _mm256_movemask_pd(self.0) }) as u32
+        }
+    }
+}
 
 /// −x, flipping the sign bit like scalar negation (`wide`'s `-x` is `0 − x`, which differs
 /// for ±0).
 #[inline(always)]
-fn neg(x: F2) -> F2 {
-    x ^ F2::splat(-0.0)
+fn neg<F: Lane>(x: F) -> F {
+    x ^ F::splat(-0.0)
 }
 
 /// A 3-vector per lane.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct V2 {
-    pub x: F2,
-    pub y: F2,
-    pub z: F2,
+pub(crate) struct V3<F> {
+    pub x: F,
+    pub y: F,
+    pub z: F,
 }
 
-impl V2 {
-    /// Both lanes from two vectors.
+impl<F: Lane> V3<F> {
+    /// Lane `l` is `f(l)`, called once per lane.
     #[inline(always)]
-    pub fn new(a: [f64; 3], b: [f64; 3]) -> Self {
-        V2 {
-            x: F2::new([a[0], b[0]]),
-            y: F2::new([a[1], b[1]]),
-            z: F2::new([a[2], b[2]]),
+    pub fn from_fn(mut f: impl FnMut(usize) -> [f64; 3]) -> Self {
+        let mut a = [[0.0; 3]; MAX_LANES];
+        for (l, al) in a.iter_mut().enumerate().take(F::N) {
+            *al = f(l);
+        }
+        V3 {
+            x: F::from_fn(|l| a[l][0]),
+            y: F::from_fn(|l| a[l][1]),
+            z: F::from_fn(|l| a[l][2]),
         }
     }
 
-    /// Zero in both lanes.
+    /// Zero in every lane.
     #[inline(always)]
     pub fn zero() -> Self {
-        V2 {
-            x: F2::ZERO,
-            y: F2::ZERO,
-            z: F2::ZERO,
+        V3 {
+            x: F::zero(),
+            y: F::zero(),
+            z: F::zero(),
         }
     }
 
     /// Lane `l`.
     #[inline(always)]
     pub fn lane(&self, l: usize) -> [f64; 3] {
-        [
-            self.x.to_array()[l],
-            self.y.to_array()[l],
-            self.z.to_array()[l],
-        ]
+        [self.x.lane(l), self.y.lane(l), self.z.lane(l)]
     }
 
     #[inline(always)]
-    pub(crate) fn dot(self, o: V2) -> F2 {
+    pub(crate) fn dot(self, o: Self) -> F {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
 
     #[inline(always)]
-    fn norm_squared(self) -> F2 {
+    fn norm_squared(self) -> F {
         self.dot(self)
     }
 
     /// `v − n (v·n)`, as `contact::tangential_part`.
     #[inline(always)]
-    fn tangential_part(self, n: V2) -> V2 {
+    fn tangential_part(self, n: Self) -> Self {
         let d = self.dot(n);
-        V2 {
+        V3 {
             x: self.x - n.x * d,
             y: self.y - n.y * d,
             z: self.z - n.z * d,
@@ -88,8 +312,8 @@ impl V2 {
     }
 
     #[inline(always)]
-    pub(crate) fn scale(self, s: F2) -> V2 {
-        V2 {
+    pub(crate) fn scale(self, s: F) -> Self {
+        V3 {
             x: self.x * s,
             y: self.y * s,
             z: self.z * s,
@@ -97,8 +321,8 @@ impl V2 {
     }
 
     #[inline(always)]
-    pub(crate) fn add(self, o: V2) -> V2 {
-        V2 {
+    pub(crate) fn add(self, o: Self) -> Self {
+        V3 {
             x: self.x + o.x,
             y: self.y + o.y,
             z: self.z + o.z,
@@ -106,8 +330,8 @@ impl V2 {
     }
 
     #[inline(always)]
-    pub(crate) fn sub(self, o: V2) -> V2 {
-        V2 {
+    pub(crate) fn sub(self, o: Self) -> Self {
+        V3 {
             x: self.x - o.x,
             y: self.y - o.y,
             z: self.z - o.z,
@@ -115,8 +339,8 @@ impl V2 {
     }
 
     #[inline(always)]
-    fn neg(self) -> V2 {
-        V2 {
+    fn neg(self) -> Self {
+        V3 {
             x: neg(self.x),
             y: neg(self.y),
             z: neg(self.z),
@@ -125,8 +349,8 @@ impl V2 {
 
     /// `self × b`, nalgebra's formula.
     #[inline(always)]
-    pub(crate) fn cross(self, b: V2) -> V2 {
-        V2 {
+    pub(crate) fn cross(self, b: Self) -> Self {
+        V3 {
             x: self.y * b.z - self.z * b.y,
             y: self.z * b.x - self.x * b.z,
             z: self.x * b.y - self.y * b.x,
@@ -135,8 +359,8 @@ impl V2 {
 
     /// Per lane: `t` where `mask` is set, else `f`.
     #[inline(always)]
-    fn blend(mask: F2, t: V2, f: V2) -> V2 {
-        V2 {
+    fn blend(mask: F, t: Self, f: Self) -> Self {
+        V3 {
             x: mask.blend(t.x, f.x),
             y: mask.blend(t.y, f.y),
             z: mask.blend(t.z, f.z),
@@ -144,84 +368,116 @@ impl V2 {
     }
 }
 
-/// Kinematics of two contacts (see [`super::ContactKinematics`]).
+/// Kinematics of N contacts (see [`super::ContactKinematics`]).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Kin2 {
-    pub normal: V2,
-    pub overlap: F2,
-    pub r_eff: F2,
-    pub m_eff: F2,
-    pub vn: F2,
-    pub vt: V2,
-    pub omega_rel: V2,
+pub(crate) struct Kin<F> {
+    pub normal: V3<F>,
+    pub overlap: F,
+    pub r_eff: F,
+    pub m_eff: F,
+    pub vn: F,
+    pub vt: V3<F>,
+    pub omega_rel: V3<F>,
 }
 
 /// The pair constants the lane laws use, per lane.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Par2 {
-    pub youngs_eff: F2,
-    pub shear_eff: F2,
-    pub beta: F2,
-    pub friction: F2,
-    pub rolling_friction: F2,
+pub(crate) struct Par<F> {
+    pub youngs_eff: F,
+    pub shear_eff: F,
+    pub beta: F,
+    pub friction: F,
+    pub rolling_friction: F,
 }
 
-impl Par2 {
-    /// From the two contacts' pair constants.
+impl<F: Lane> Par<F> {
+    /// From the contacts' pair constants, lane by lane.
     #[inline(always)]
-    pub fn new(a: &PairParams, b: &PairParams) -> Self {
-        Par2 {
-            youngs_eff: F2::new([a.youngs_eff, b.youngs_eff]),
-            shear_eff: F2::new([a.shear_eff, b.shear_eff]),
-            beta: F2::new([a.beta, b.beta]),
-            friction: F2::new([a.friction, b.friction]),
-            rolling_friction: F2::new([a.rolling_friction, b.rolling_friction]),
+    pub fn new(p: &[&PairParams; MAX_LANES]) -> Self {
+        Par {
+            youngs_eff: F::from_fn(|l| p[l].youngs_eff),
+            shear_eff: F::from_fn(|l| p[l].shear_eff),
+            beta: F::from_fn(|l| p[l].beta),
+            friction: F::from_fn(|l| p[l].friction),
+            rolling_friction: F::from_fn(|l| p[l].rolling_friction),
         }
     }
 }
 
-/// The history fields the lane laws use.
+/// The history fields the Hertz–Mindlin lane laws use.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Hist2 {
-    pub tangential: V2,
-    pub rolling: V2,
+pub(crate) struct HistMindlin<F> {
+    pub tangential: V3<F>,
+    pub rolling: V3<F>,
 }
 
-/// What two contacts produce: force on i, torque on i, torque on j (the force on j is −f).
+/// What N contacts produce: force on i, torque on i, torque on j (the force on j is −f).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Out2 {
-    pub force: V2,
-    pub torque_i: V2,
-    pub torque_j: V2,
+pub(crate) struct Out<F> {
+    pub force: V3<F>,
+    pub torque_i: V3<F>,
+    pub torque_j: V3<F>,
 }
 
 /// A rolling part with a lane version.
 pub(crate) trait LaneRolling: RollingSide {
-    /// As [`RollingSide::torque`], for two contacts; `load` and `st` come from the normal
+    /// As [`RollingSide::torque`], for N contacts; `load` and `st` come from the normal
     /// and tangential parts.
-    fn torque2(&self, k: &Kin2, p: &Par2, load: F2, st: F2, h: &mut V2, dt: F2) -> V2;
+    fn torque_lanes<F: Lane>(
+        &self,
+        k: &Kin<F>,
+        p: &Par<F>,
+        load: F,
+        st: F,
+        h: &mut V3<F>,
+        dt: F,
+    ) -> V3<F>;
 }
 
 impl LaneRolling for NoRolling {
     #[inline(always)]
-    fn torque2(&self, _: &Kin2, _: &Par2, _: F2, _: F2, _: &mut V2, _: F2) -> V2 {
-        V2::zero()
+    fn torque_lanes<F: Lane>(
+        &self,
+        _: &Kin<F>,
+        _: &Par<F>,
+        _: F,
+        _: F,
+        _: &mut V3<F>,
+        _: F,
+    ) -> V3<F> {
+        V3::zero()
     }
 }
 
 impl LaneRolling for ConstantTorqueRolling {
     #[inline(always)]
-    fn torque2(&self, k: &Kin2, p: &Par2, load: F2, _: F2, _: &mut V2, _: F2) -> V2 {
+    fn torque_lanes<F: Lane>(
+        &self,
+        k: &Kin<F>,
+        p: &Par<F>,
+        load: F,
+        _: F,
+        _: &mut V3<F>,
+        _: F,
+    ) -> V3<F> {
         let w = k.omega_rel.tangential_part(k.normal);
         let wn = w.norm_squared().sqrt();
         let t = w.neg().scale(p.rolling_friction * k.r_eff * load / wn);
-        V2::blend(wn.cmp_le(F2::splat(1e-300)), V2::zero(), t)
+        V3::blend(wn.cmp_le(F::splat(1e-300)), V3::zero(), t)
     }
 }
 
 impl LaneRolling for ElasticPlasticRolling {
     #[inline(always)]
-    fn torque2(&self, k: &Kin2, p: &Par2, load: F2, st: F2, h: &mut V2, dt: F2) -> V2 {
+    fn torque_lanes<F: Lane>(
+        &self,
+        k: &Kin<F>,
+        p: &Par<F>,
+        load: F,
+        st: F,
+        h: &mut V3<F>,
+        dt: F,
+    ) -> V3<F> {
         let kr = st * k.r_eff * k.r_eff;
         let w = k.omega_rel.tangential_part(k.normal);
         let m = h.tangential_part(k.normal).add(w.scale(kr * dt));
@@ -230,7 +486,7 @@ impl LaneRolling for ElasticPlasticRolling {
         let cap = m2.cmp_gt(limit * limit);
         // The cap (a square root and a division) only where a lane exceeds it.
         let m = if cap.any() {
-            V2::blend(cap, m.scale(limit / m2.sqrt()), m)
+            V3::blend(cap, m.scale(limit / m2.sqrt()), m)
         } else {
             m
         };
@@ -240,60 +496,70 @@ impl LaneRolling for ElasticPlasticRolling {
 }
 
 impl<R: LaneRolling> Kernel<HertzNormal, MindlinTotal, R> {
-    /// As [`Kernel::evaluate`] followed by the pair loop's force and torque sums, for two
-    /// contacts (the second lane may repeat the first), updating `h`. The history steps are
-    /// the caller's to count.
+    /// As [`Kernel::evaluate`] followed by the pair loop's force and torque sums, for N
+    /// contacts (the last lanes may repeat an earlier one), updating `h`. The history steps
+    /// are the caller's to count.
     #[inline(always)]
-    pub fn evaluate2(&self, k: &Kin2, li: F2, lj: F2, p: &Par2, h: &mut Hist2, dt: F2) -> Out2 {
-        let c = F2::splat(-2.0 * (5.0f64 / 6.0).sqrt());
+    pub fn evaluate_lanes<F: Lane>(
+        &self,
+        k: &Kin<F>,
+        li: F,
+        lj: F,
+        p: &Par<F>,
+        h: &mut HistMindlin<F>,
+        dt: F,
+    ) -> Out<F> {
+        let c = F::splat(-2.0 * (5.0f64 / 6.0).sqrt());
         // Hertz (`HertzNormal::response`).
         let a = (k.r_eff * k.overlap).sqrt();
-        let sn = F2::splat(2.0) * p.youngs_eff * a;
-        let kn = F2::splat(2.0 / 3.0) * sn;
+        let sn = F::splat(2.0) * p.youngs_eff * a;
+        let kn = F::splat(2.0 / 3.0) * sn;
         let gamma = c * p.beta * (sn * k.m_eff).sqrt();
         let mut fn_ = kn * k.overlap - gamma * k.vn;
         if self.normal.clipped {
-            fn_ = fn_.cmp_lt(F2::ZERO).blend(F2::ZERO, fn_);
+            fn_ = fn_.cmp_lt(F::zero()).blend(F::zero(), fn_);
         }
         let load = fn_.abs();
         // Mindlin, total form (`MindlinTotal::force`).
-        let st = F2::splat(8.0) * p.shear_eff * a;
+        let st = F::splat(8.0) * p.shear_eff * a;
         let limit = p.friction * load;
         let xi = h.tangential.tangential_part(k.normal).add(k.vt.scale(dt));
         let spring = xi.scale(neg(st));
         let s2 = spring.norm_squared();
         let slip = s2.cmp_gt(limit * limit);
-        // The sticking force (its damping needs a square root) unless both lanes slide.
+        // The sticking force (its damping needs a square root) unless every lane slides.
         let ft_stick = if slip.all() {
-            V2::zero()
+            V3::zero()
         } else {
             let gamma_t = c * p.beta * (st * k.m_eff).sqrt();
             spring.sub(k.vt.scale(gamma_t))
         };
         // The sliding branch (a square root and four divisions) only where a lane slides:
-        // the blends below pick the sticking values in both lanes otherwise.
+        // the blends below pick the sticking values in every lane otherwise.
         let ft = if slip.any() {
             let ft_slip = spring.scale(limit / s2.sqrt());
-            let xi_slip = V2::blend(
-                st.cmp_gt(F2::ZERO),
-                V2 {
+            let xi_slip = V3::blend(
+                st.cmp_gt(F::zero()),
+                V3 {
                     x: neg(ft_slip.x) / st,
                     y: neg(ft_slip.y) / st,
                     z: neg(ft_slip.z) / st,
                 },
-                V2::zero(),
+                V3::zero(),
             );
-            h.tangential = V2::blend(slip, xi_slip, xi);
-            V2::blend(slip, ft_slip, ft_stick)
+            h.tangential = V3::blend(slip, xi_slip, xi);
+            V3::blend(slip, ft_slip, ft_stick)
         } else {
             h.tangential = xi;
             ft_stick
         };
-        let rt = self.rolling.torque2(k, p, load, st, &mut h.rolling, dt);
+        let rt = self
+            .rolling
+            .torque_lanes(k, p, load, st, &mut h.rolling, dt);
         // The pair loop's sums (`pair_chunk`).
         let arm = k.normal.cross(ft);
         let force = k.normal.scale(fn_).add(ft);
-        Out2 {
+        Out {
             force,
             torque_i: arm.neg().scale(li).add(rt),
             torque_j: arm.neg().scale(lj).sub(rt),
@@ -301,9 +567,9 @@ impl<R: LaneRolling> Kernel<HertzNormal, MindlinTotal, R> {
     }
 }
 
-/// A law with a two-contact form, for the batched pair loop: how it reads and writes the
-/// history columns of two contacts, and its forces for both. Every lane performs the
-/// operations of the scalar kernel ([`LaneLaw::scalar`]) in its order, so the same bits.
+/// A law with a form on N contacts at a time, for the batched pair loop: how it reads and
+/// writes the history columns of N contacts, and its forces for all. Every lane performs
+/// the operations of the scalar kernel ([`LaneLaw::scalar`]) in its order, so the same bits.
 pub(crate) trait LaneLaw: Copy + Sync {
     /// Normal part of the scalar kernel.
     type N: NormalSide;
@@ -311,67 +577,70 @@ pub(crate) trait LaneLaw: Copy + Sync {
     type T: TangentialSide;
     /// Rolling part of the scalar kernel.
     type R: RollingSide;
-    /// The history fields the law uses, for two contacts.
-    type Hist: Copy;
+    /// The history fields the law uses, for N contacts.
+    type Hist<F: Lane>: Copy;
     /// The same law as a scalar kernel (for loops without a lane form).
     fn scalar(&self) -> Kernel<Self::N, Self::T, Self::R>;
-    /// The histories of contacts `ka` and `kz`.
-    fn load2(&self, c: &HistorySlice, ka: usize, kz: usize) -> Self::Hist;
-    /// Forces and torques of both contacts (pair constants `pa`, `pz`), updating `h`.
-    #[allow(clippy::too_many_arguments)]
-    fn lanes(
+    /// The histories of contacts `ks[0..F::N]`.
+    fn load<F: Lane>(&self, c: &HistorySlice, ks: &[usize; MAX_LANES]) -> Self::Hist<F>;
+    /// Forces and torques of the contacts (pair constants `p[l]` in lane l), updating `h`.
+    fn lanes<F: Lane>(
         &self,
-        k: &Kin2,
-        li: F2,
-        lj: F2,
-        pa: &PairParams,
-        pz: &PairParams,
-        h: &mut Self::Hist,
-        dt: F2,
-    ) -> Out2;
+        k: &Kin<F>,
+        li: F,
+        lj: F,
+        p: &[&PairParams; MAX_LANES],
+        h: &mut Self::Hist<F>,
+        dt: F,
+    ) -> Out<F>;
     /// Writes lane `lane` of `h` back as the history of contact `kl` (the step count is the
     /// caller's).
-    fn store_lane(&self, c: &mut HistorySlice, kl: usize, h: &Self::Hist, lane: usize);
+    fn store_lane<F: Lane>(&self, c: &mut HistorySlice, kl: usize, h: &Self::Hist<F>, lane: usize);
 }
 
 impl<R: LaneRolling> LaneLaw for Kernel<HertzNormal, MindlinTotal, R> {
     type N = HertzNormal;
     type T = MindlinTotal;
     type R = R;
-    type Hist = Hist2;
+    type Hist<F: Lane> = HistMindlin<F>;
 
     fn scalar(&self) -> Self {
         *self
     }
 
     #[inline(always)]
-    fn load2(&self, c: &HistorySlice, ka: usize, kz: usize) -> Hist2 {
-        Hist2 {
-            tangential: V2::new(c.tangential(ka).into(), c.tangential(kz).into()),
+    fn load<F: Lane>(&self, c: &HistorySlice, ks: &[usize; MAX_LANES]) -> HistMindlin<F> {
+        HistMindlin {
+            tangential: V3::from_fn(|l| c.tangential(ks[l]).into()),
             rolling: if R::SPRING {
-                V2::new(c.rolling(ka).into(), c.rolling(kz).into())
+                V3::from_fn(|l| c.rolling(ks[l]).into())
             } else {
-                V2::zero()
+                V3::zero()
             },
         }
     }
 
     #[inline(always)]
-    fn lanes(
+    fn lanes<F: Lane>(
         &self,
-        k: &Kin2,
-        li: F2,
-        lj: F2,
-        pa: &PairParams,
-        pz: &PairParams,
-        h: &mut Hist2,
-        dt: F2,
-    ) -> Out2 {
-        self.evaluate2(k, li, lj, &Par2::new(pa, pz), h, dt)
+        k: &Kin<F>,
+        li: F,
+        lj: F,
+        p: &[&PairParams; MAX_LANES],
+        h: &mut HistMindlin<F>,
+        dt: F,
+    ) -> Out<F> {
+        self.evaluate_lanes(k, li, lj, &Par::new(p), h, dt)
     }
 
     #[inline(always)]
-    fn store_lane(&self, c: &mut HistorySlice, kl: usize, h: &Hist2, lane: usize) {
+    fn store_lane<F: Lane>(
+        &self,
+        c: &mut HistorySlice,
+        kl: usize,
+        h: &HistMindlin<F>,
+        lane: usize,
+    ) {
         c.set_tangential(kl, h.tangential.lane(lane).into());
         if R::SPRING {
             c.set_rolling(kl, h.rolling.lane(lane).into());
@@ -379,94 +648,92 @@ impl<R: LaneRolling> LaneLaw for Kernel<HertzNormal, MindlinTotal, R> {
     }
 }
 
-/// The history fields of the clay's law, for two contacts.
+/// The history fields of the clay's law, for N contacts.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct HistClay2 {
+pub(crate) struct HistClay<F> {
     /// Incremental elastic tangential force.
-    pub tangential: V2,
+    pub tangential: V3<F>,
     /// Tangential stiffness of the last step.
-    pub tangential_stiffness: F2,
+    pub tangential_stiffness: F,
     /// Rolling spring torque.
-    pub rolling: V2,
+    pub rolling: V3<F>,
     /// Hysteretic δ_max, the largest overlap so far.
-    pub delta_max: F2,
+    pub delta_max: F,
     /// Hysteretic δ0, the residual overlap of the unloading line.
-    pub delta_0: F2,
+    pub delta_0: F,
 }
 
 impl LaneLaw for Kernel<HystereticLinear, MindlinIncremental, ElasticPlasticRolling> {
     type N = HystereticLinear;
     type T = MindlinIncremental;
     type R = ElasticPlasticRolling;
-    type Hist = HistClay2;
+    type Hist<F: Lane> = HistClay<F>;
 
     fn scalar(&self) -> Self {
         *self
     }
 
     #[inline(always)]
-    fn load2(&self, c: &HistorySlice, ka: usize, kz: usize) -> HistClay2 {
-        let (na, nz) = (c.normal(ka), c.normal(kz));
-        HistClay2 {
-            tangential: V2::new(c.tangential(ka).into(), c.tangential(kz).into()),
-            tangential_stiffness: F2::new([c.tangential_stiffness(ka), c.tangential_stiffness(kz)]),
-            rolling: V2::new(c.rolling(ka).into(), c.rolling(kz).into()),
-            delta_max: F2::new([na[0], nz[0]]),
-            delta_0: F2::new([na[1], nz[1]]),
+    fn load<F: Lane>(&self, c: &HistorySlice, ks: &[usize; MAX_LANES]) -> HistClay<F> {
+        HistClay {
+            tangential: V3::from_fn(|l| c.tangential(ks[l]).into()),
+            tangential_stiffness: F::from_fn(|l| c.tangential_stiffness(ks[l])),
+            rolling: V3::from_fn(|l| c.rolling(ks[l]).into()),
+            delta_max: F::from_fn(|l| c.normal(ks[l])[0]),
+            delta_0: F::from_fn(|l| c.normal(ks[l])[1]),
         }
     }
 
     #[inline(always)]
-    fn lanes(
+    fn lanes<F: Lane>(
         &self,
-        k: &Kin2,
-        li: F2,
-        lj: F2,
-        pa: &PairParams,
-        pz: &PairParams,
-        h: &mut HistClay2,
-        dt: F2,
-    ) -> Out2 {
-        let two = |f: fn(&PairParams) -> f64| F2::new([f(pa), f(pz)]);
+        k: &Kin<F>,
+        li: F,
+        lj: F,
+        p: &[&PairParams; MAX_LANES],
+        h: &mut HistClay<F>,
+        dt: F,
+    ) -> Out<F> {
+        let each = |f: fn(&PairParams) -> f64| F::from_fn(|l| f(p[l]));
         let HystereticLinear(hy, coh) = self.normal;
         // Hysteretic spring (`HystereticNormal::response`).
-        let e = two(|p| p.restitution);
-        let k1 = F2::splat(5.0) * k.r_eff * two(|p| p.yield_strength);
+        let e = each(|p| p.restitution);
+        let k1 = F::splat(5.0) * k.r_eff * each(|p| p.yield_strength);
         let k2 = k1 / (e * e);
         let delta = k.overlap;
         let dmax = h.delta_max.max(delta);
-        let d0 = dmax * (F2::ONE - k1 / k2);
+        let d0 = dmax * (F::splat(1.0) - k1 / k2);
         h.delta_max = dmax;
         h.delta_0 = d0;
         let loading = delta.cmp_ge(dmax);
         let unloading = !loading & delta.cmp_gt(d0);
-        let spring = loading.blend(k1 * delta, unloading.blend(k2 * (delta - d0), F2::ZERO));
-        let kc = loading.blend(k1, unloading.blend(k2, F2::ZERO));
+        let spring = loading.blend(k1 * delta, unloading.blend(k2 * (delta - d0), F::zero()));
+        let kc = loading.blend(k1, unloading.blend(k2, F::zero()));
         let damping = if hy.damping_factor > 0.0 {
-            let d = F2::splat(-2.0 * hy.damping_factor) * (k.m_eff * kc).sqrt() * k.vn;
-            kc.cmp_gt(F2::ZERO).blend(d, F2::ZERO)
+            let d = F::splat(-2.0 * hy.damping_factor) * (k.m_eff * kc).sqrt() * k.vn;
+            kc.cmp_gt(F::zero()).blend(d, F::zero())
         } else {
-            F2::ZERO
+            F::zero()
         };
-        let load = (spring + damping).max(F2::ZERO);
+        let load = (spring + damping).max(F::zero());
         // Linear cohesion (`LinearCohesion::apply`; the lanes touch, so δ > 0).
-        let density = F2::splat(coh.energy_density) * two(|p| p.cohesion_scale);
-        let area = F2::splat(coh.area.factor()) * k.r_eff * delta.max(F2::ZERO);
+        let density = F::splat(coh.energy_density) * each(|p| p.cohesion_scale);
+        let area = F::splat(coh.area.factor()) * k.r_eff * delta.max(F::zero());
         let fn_ = load - density * area;
         // The shear stiffness (`NormalResponse::shear_stiffness`).
         let st = match hy.stiffness_factor {
-            Some(s) => F2::splat(s) * k1,
-            None => F2::splat(8.0) * two(|p| p.shear_eff) * (k.r_eff * delta.max(F2::ZERO)).sqrt(),
+            Some(s) => F::splat(s) * k1,
+            None => F::splat(8.0) * each(|p| p.shear_eff) * (k.r_eff * delta.max(F::zero())).sqrt(),
         };
         // Mindlin, incremental form (`MindlinIncremental::force`).
-        let c = F2::splat(-2.0 * (5.0f64 / 6.0).sqrt());
-        let gamma = c * two(|p| p.beta) * (st * k.m_eff).sqrt();
-        let limit = two(|p| p.friction) * load;
+        let c = F::splat(-2.0 * (5.0f64 / 6.0).sqrt());
+        let gamma = c * each(|p| p.beta) * (st * k.m_eff).sqrt();
+        let limit = each(|p| p.friction) * load;
         let fe = h.tangential.tangential_part(k.normal);
         let ts = h.tangential_stiffness;
-        let soften = ts.cmp_gt(st) & ts.cmp_gt(F2::ZERO);
+        let soften = ts.cmp_gt(st) & ts.cmp_gt(F::zero());
         let fe = if soften.any() {
-            V2::blend(soften, fe.scale(st / ts), fe)
+            V3::blend(soften, fe.scale(st / ts), fe)
         } else {
             fe
         };
@@ -476,18 +743,18 @@ impl LaneLaw for Kernel<HystereticLinear, MindlinIncremental, ElasticPlasticRoll
         let slip = s2.cmp_gt(limit * limit);
         let ft = if slip.any() {
             let capped = fe.scale(limit / s2.sqrt());
-            h.tangential = V2::blend(slip, capped, fe);
-            V2::blend(slip, capped, fe.sub(k.vt.scale(gamma)))
+            h.tangential = V3::blend(slip, capped, fe);
+            V3::blend(slip, capped, fe.sub(k.vt.scale(gamma)))
         } else {
             h.tangential = fe;
             fe.sub(k.vt.scale(gamma))
         };
         let rt = self
             .rolling
-            .torque2(k, &Par2::new(pa, pz), load, st, &mut h.rolling, dt);
+            .torque_lanes(k, &Par::new(p), load, st, &mut h.rolling, dt);
         // The pair loop's sums (`pair_chunk`).
         let arm = k.normal.cross(ft);
-        Out2 {
+        Out {
             force: k.normal.scale(fn_).add(ft),
             torque_i: arm.neg().scale(li).add(rt),
             torque_j: arm.neg().scale(lj).sub(rt),
@@ -495,14 +762,11 @@ impl LaneLaw for Kernel<HystereticLinear, MindlinIncremental, ElasticPlasticRoll
     }
 
     #[inline(always)]
-    fn store_lane(&self, c: &mut HistorySlice, kl: usize, h: &HistClay2, lane: usize) {
+    fn store_lane<F: Lane>(&self, c: &mut HistorySlice, kl: usize, h: &HistClay<F>, lane: usize) {
         c.set_tangential(kl, h.tangential.lane(lane).into());
-        c.set_tangential_stiffness(kl, h.tangential_stiffness.to_array()[lane]);
+        c.set_tangential_stiffness(kl, h.tangential_stiffness.lane(lane));
         c.set_rolling(kl, h.rolling.lane(lane).into());
-        c.set_normal(
-            kl,
-            [h.delta_max.to_array()[lane], h.delta_0.to_array()[lane]],
-        );
+        c.set_normal(kl, [h.delta_max.lane(lane), h.delta_0.lane(lane)]);
     }
 }
 
@@ -518,26 +782,26 @@ mod tests {
         Vec3::new(a[0], a[1], a[2])
     }
 
-    /// Two contacts' kinematics in lanes.
-    fn kin2(a: &ContactKinematics, b: &ContactKinematics) -> Kin2 {
-        Kin2 {
-            normal: V2::new(a.normal.into(), b.normal.into()),
-            overlap: F2::new([a.overlap, b.overlap]),
-            r_eff: F2::new([a.r_eff, b.r_eff]),
-            m_eff: F2::new([a.m_eff, b.m_eff]),
-            vn: F2::new([a.vn, b.vn]),
-            vt: V2::new(a.vt.into(), b.vt.into()),
-            omega_rel: V2::new(a.omega_rel.into(), b.omega_rel.into()),
+    /// N contacts' kinematics in lanes.
+    fn kin_lanes<F: Lane>(k: &[ContactKinematics]) -> Kin<F> {
+        Kin {
+            normal: V3::from_fn(|l| k[l].normal.into()),
+            overlap: F::from_fn(|l| k[l].overlap),
+            r_eff: F::from_fn(|l| k[l].r_eff),
+            m_eff: F::from_fn(|l| k[l].m_eff),
+            vn: F::from_fn(|l| k[l].vn),
+            vt: V3::from_fn(|l| k[l].vt.into()),
+            omega_rel: V3::from_fn(|l| k[l].omega_rel.into()),
         }
     }
 
     /// The pair loop's sums of the scalar force `cf` equal lane `lane` of `out`, bit for bit.
-    fn assert_same_sums(
+    fn assert_same_sums<F: Lane>(
         kin: &ContactKinematics,
         cf: &crate::contact::ContactForce,
         li: f64,
         lj: f64,
-        out: &Out2,
+        out: &Out<F>,
         lane: usize,
         case: usize,
     ) {
@@ -559,7 +823,9 @@ mod tests {
         );
     }
 
-    fn check<R: LaneRolling>(k: Kernel<HertzNormal, MindlinTotal, R>, seed: u64) {
+    /// The same contact in every lane: each lane on its own (not only the first) must give
+    /// the scalar bits, so lane l is checked against contact l of a batch.
+    fn check<F: Lane, R: LaneRolling>(k: Kernel<HertzNormal, MindlinTotal, R>, seed: u64) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut m = Material::new("m", 2600.0, 5.2e7, 0.3);
         m.defaults = PairCoefficients {
@@ -578,13 +844,17 @@ mod tests {
             u.normalize()
         };
         let (mut slips, mut sticks, mut zero_spin) = (0, 0, 0);
-        for case in 0..4000 {
-            let one = |rng: &mut rand_chacha::ChaCha8Rng| {
+        for case in 0..8000 / F::N {
+            let one = |rng: &mut rand_chacha::ChaCha8Rng, l: usize| {
                 let n = unit(rng);
                 // Scales spanning sticking and sliding contacts, and resting ones (cdt's
                 // zero-spin branch).
                 let s = 10f64.powf(rng.random_range(-4.0..1.0));
-                let spin = if case % 7 == 0 { 0.0 } else { s * 100.0 };
+                let spin = if (case * F::N + l).is_multiple_of(7) {
+                    0.0
+                } else {
+                    s * 100.0
+                };
                 let kin = ContactKinematics {
                     normal: n,
                     overlap: 1e-4 * rng.random_range(0.01..1.0),
@@ -603,34 +873,33 @@ mod tests {
                 let li = 0.005 - 0.5 * kin.overlap;
                 (kin, h, li, li + 0.001)
             };
-            let a = one(&mut rng);
-            let b = one(&mut rng);
+            let cs: Vec<_> = (0..F::N).map(|l| one(&mut rng, l)).collect();
             let dt = 3.2e-5;
-            let k2 = kin2(&a.0, &b.0);
-            let mut h2 = Hist2 {
-                tangential: V2::new(a.1.tangential.into(), b.1.tangential.into()),
-                rolling: V2::new(a.1.rolling.into(), b.1.rolling.into()),
+            let kins: Vec<_> = cs.iter().map(|c| c.0).collect();
+            let mut hl = HistMindlin {
+                tangential: V3::from_fn(|l| cs[l].1.tangential.into()),
+                rolling: V3::from_fn(|l| cs[l].1.rolling.into()),
             };
-            let out = k.evaluate2(
-                &k2,
-                F2::new([a.2, b.2]),
-                F2::new([a.3, b.3]),
-                &Par2::new(&p, &p),
-                &mut h2,
-                F2::splat(dt),
+            let out = k.evaluate_lanes(
+                &kin_lanes::<F>(&kins),
+                F::from_fn(|l| cs[l].2),
+                F::from_fn(|l| cs[l].3),
+                &Par::new(&[&p; MAX_LANES]),
+                &mut hl,
+                F::splat(dt),
             );
-            for (lane, (kin, h0, li, lj)) in [a, b].into_iter().enumerate() {
+            for (lane, &(kin, h0, li, lj)) in cs.iter().enumerate() {
                 let mut h = h0;
                 let cf = k.evaluate(&kin, &p, &mut h, dt);
                 let bits = |x: Vec3| x.map(f64::to_bits);
                 assert_same_sums(&kin, &cf, li, lj, &out, lane, case);
                 assert_eq!(
                     bits(h.tangential),
-                    bits(v(h2.tangential.lane(lane))),
+                    bits(v(hl.tangential.lane(lane))),
                     "spring"
                 );
                 if R::SPRING {
-                    assert_eq!(bits(h.rolling), bits(v(h2.rolling.lane(lane))), "rolling");
+                    assert_eq!(bits(h.rolling), bits(v(hl.rolling.lane(lane))), "rolling");
                 }
                 let spring = cf.tangential.norm();
                 if (spring - p.friction * cf.normal.abs()).abs() < 1e-9 * spring {
@@ -649,8 +918,7 @@ mod tests {
         );
     }
 
-    #[test]
-    fn the_clay_lanes_are_bit_identical_to_the_scalar_parts() {
+    fn check_clay<F: Lane>() {
         use crate::contact::{CohesionArea, HystereticNormal, LinearCohesion};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let mut m = Material::new("clay", 2600.0, 5e7, 0.3);
@@ -682,12 +950,12 @@ mod tests {
                 MindlinIncremental,
                 ElasticPlasticRolling {},
             );
-            for case in 0..3000 {
-                let one = |rng: &mut rand_chacha::ChaCha8Rng| {
+            for case in 0..6000 / F::N {
+                let one = |rng: &mut rand_chacha::ChaCha8Rng, l: usize| {
                     let s = 10f64.powf(rng.random_range(-4.0..0.5));
                     let overlap = 1e-3 * rng.random_range(0.01..1.0);
                     // δ_max below, at or above δ, so all three branches come up.
-                    let dmax = overlap * [0.5, 1.0, 1.05, 1.5, 3.0][case % 5];
+                    let dmax = overlap * [0.5, 1.0, 1.05, 1.5, 3.0][(case * F::N + l) % 5];
                     let kin = ContactKinematics {
                         normal: unit(rng),
                         overlap,
@@ -707,42 +975,38 @@ mod tests {
                     let li = 0.02 - 0.5 * overlap;
                     (kin, h, li, li + 0.002)
                 };
-                let (a, b) = (one(&mut rng), one(&mut rng));
+                let cs: Vec<_> = (0..F::N).map(|l| one(&mut rng, l)).collect();
                 let dt = 1e-4;
-                let k2 = kin2(&a.0, &b.0);
-                let mut h2 = HistClay2 {
-                    tangential: V2::new(a.1.tangential.into(), b.1.tangential.into()),
-                    tangential_stiffness: F2::new([
-                        a.1.tangential_stiffness,
-                        b.1.tangential_stiffness,
-                    ]),
-                    rolling: V2::new(a.1.rolling.into(), b.1.rolling.into()),
-                    delta_max: F2::new([a.1.normal[0], b.1.normal[0]]),
-                    delta_0: F2::new([a.1.normal[1], b.1.normal[1]]),
+                let kins: Vec<_> = cs.iter().map(|c| c.0).collect();
+                let mut hl = HistClay {
+                    tangential: V3::from_fn(|l| cs[l].1.tangential.into()),
+                    tangential_stiffness: F::from_fn(|l| cs[l].1.tangential_stiffness),
+                    rolling: V3::from_fn(|l| cs[l].1.rolling.into()),
+                    delta_max: F::from_fn(|l| cs[l].1.normal[0]),
+                    delta_0: F::from_fn(|l| cs[l].1.normal[1]),
                 };
                 let out = law.lanes(
-                    &k2,
-                    F2::new([a.2, b.2]),
-                    F2::new([a.3, b.3]),
-                    &p,
-                    &p,
-                    &mut h2,
-                    F2::splat(dt),
+                    &kin_lanes::<F>(&kins),
+                    F::from_fn(|l| cs[l].2),
+                    F::from_fn(|l| cs[l].3),
+                    &[&p; MAX_LANES],
+                    &mut hl,
+                    F::splat(dt),
                 );
-                for (lane, (kin, h0, li, lj)) in [a, b].into_iter().enumerate() {
+                for (lane, &(kin, h0, li, lj)) in cs.iter().enumerate() {
                     let mut h = h0;
                     let cf = law.evaluate(&kin, &p, &mut h, dt);
                     let bits = |x: Vec3| x.map(f64::to_bits);
                     assert_same_sums(&kin, &cf, li, lj, &out, lane, case);
-                    let at = |x: F2| x.to_array()[lane].to_bits();
-                    assert_eq!(bits(h.tangential), bits(v(h2.tangential.lane(lane))));
+                    let at = |x: F| x.lane(lane).to_bits();
+                    assert_eq!(bits(h.tangential), bits(v(hl.tangential.lane(lane))));
                     assert_eq!(
                         h.tangential_stiffness.to_bits(),
-                        at(h2.tangential_stiffness)
+                        at(hl.tangential_stiffness)
                     );
-                    assert_eq!(bits(h.rolling), bits(v(h2.rolling.lane(lane))));
-                    assert_eq!(h.normal[0].to_bits(), at(h2.delta_max), "δ_max");
-                    assert_eq!(h.normal[1].to_bits(), at(h2.delta_0), "δ0");
+                    assert_eq!(bits(h.rolling), bits(v(hl.rolling.lane(lane))));
+                    assert_eq!(h.normal[0].to_bits(), at(hl.delta_max), "δ_max");
+                    assert_eq!(h.normal[1].to_bits(), at(hl.delta_0), "δ0");
                     let (dmax, d0) = (h0.normal[0], h0.normal[0] * (1.0 - 0.09));
                     seen[0] += (kin.overlap >= dmax) as usize;
                     seen[1] += (kin.overlap < dmax && kin.overlap > d0) as usize;
@@ -759,20 +1023,123 @@ mod tests {
         assert!(seen.iter().all(|&n| n > 300), "branches seen: {seen:?}");
     }
 
-    #[test]
-    fn two_lane_kernels_are_bit_identical_to_the_scalar_parts() {
+    fn check_hertz_mindlin<F: Lane>() {
         fn law<R: LaneRolling>(clipped: bool, r: R) -> Kernel<HertzNormal, MindlinTotal, R> {
             Kernel::new(HertzNormal { clipped }, MindlinTotal, r)
         }
         for clipped in [false, true] {
-            check(law(clipped, NoRolling), 1);
-            check(law(clipped, ConstantTorqueRolling {}), 2);
-            check(law(clipped, ElasticPlasticRolling {}), 3);
+            check::<F, _>(law(clipped, NoRolling), 1);
+            check::<F, _>(law(clipped, ConstantTorqueRolling {}), 2);
+            check::<F, _>(law(clipped, ElasticPlasticRolling {}), 3);
+        }
+    }
+
+    /// Whether the four-lane type can run here (it needs AVX2, as the pair loop checks).
+    #[cfg(target_arch = "x86_64")]
+    fn four_lanes_run_here() -> bool {
+        let yes = std::arch::is_x86_feature_detected!("avx2");
+        if !yes {
+            eprintln!("no AVX2 on this CPU: the four-lane kernels are not checked");
+        }
+        yes
+    }
+
+    #[test]
+    fn the_clay_lanes_are_bit_identical_to_the_scalar_parts() {
+        check_clay::<f64x2>();
+        #[cfg(target_arch = "x86_64")]
+        if four_lanes_run_here() {
+            check_clay::<F4>();
+        }
+    }
+
+    #[test]
+    fn lane_kernels_are_bit_identical_to_the_scalar_parts() {
+        check_hertz_mindlin::<f64x2>();
+        #[cfg(target_arch = "x86_64")]
+        if four_lanes_run_here() {
+            check_hertz_mindlin::<F4>();
         }
         // The enum names map to these parts.
         assert!(matches!(
             RollingModel::from_name("epsd2"),
             Some(RollingModel::ElasticPlastic(_))
         ));
+    }
+
+    #[test]
+    fn lane_types_agree_with_scalar_ops_on_edge_values() {
+        // NaN, ±0, infinities and subnormals through max, the comparisons, blends, abs and
+        // negation: where SIMD forms can differ from scalar code.
+        let xs = [
+            0.0,
+            -0.0,
+            1.5,
+            -2.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e-310,
+        ];
+        let m = |c: bool| if c { u64::MAX } else { 0 };
+        let max = |p: f64, q: f64| if q.is_nan() || p > q { p } else { q };
+        // Per (a, b): the scalar results of the ops `ops` applies, lane by lane.
+        let scalar = |a: f64, b: f64| {
+            [
+                max(a, b).to_bits(),
+                m(a > b),
+                m(a >= b),
+                m(a < b),
+                m(a <= b),
+                (if a > b { a } else { b }).to_bits(),
+                (if a <= b { 0.0 } else { b }).to_bits(),
+                b.abs().to_bits(),
+                (-b).to_bits(),
+                (a.sqrt() / b).to_bits(),
+            ]
+        };
+        fn ops<F: Lane>(a: F, b: F) -> [F; 10] {
+            [
+                a.max(b),
+                a.cmp_gt(b),
+                a.cmp_ge(b),
+                a.cmp_lt(b),
+                a.cmp_le(b),
+                a.cmp_gt(b).blend(a, b),
+                (!a.cmp_le(b)) & b,
+                b.abs(),
+                neg(b),
+                a.sqrt() / b,
+            ]
+        }
+        // Lane l holds pair (a, b) when l is even and (b, a) when odd, so every lane is
+        // checked on both orders.
+        fn lanes<F: Lane>(a: f64, b: f64) -> Vec<[u64; 2]> {
+            let pick = |l: usize, p: f64, q: f64| if l.is_multiple_of(2) { p } else { q };
+            let r = ops(F::from_fn(|l| pick(l, a, b)), F::from_fn(|l| pick(l, b, a)));
+            let mut v = Vec::new();
+            for l in 0..F::N {
+                v.extend(r.iter().map(|x| [l as u64, x.lane(l).to_bits()]));
+            }
+            v
+        }
+        fn check<F: Lane>(xs: &[f64], scalar: &dyn Fn(f64, f64) -> [u64; 10]) -> usize {
+            let mut n = 0;
+            for &a in xs {
+                for &b in xs {
+                    for (k, [l, bits]) in lanes::<F>(a, b).into_iter().enumerate() {
+                        let (p, q) = if l.is_multiple_of(2) { (a, b) } else { (b, a) };
+                        assert_eq!(bits, scalar(p, q)[k % 10], "op {} on ({p}, {q})", k % 10);
+                        n += 1;
+                    }
+                }
+            }
+            n
+        }
+        assert_eq!(check::<f64x2>(&xs, &scalar), 64 * 2 * 10);
+        #[cfg(target_arch = "x86_64")]
+        if four_lanes_run_here() {
+            assert_eq!(check::<F4>(&xs, &scalar), 64 * 4 * 10);
+        }
     }
 }
