@@ -2179,20 +2179,28 @@ impl KernelUser for PairLoop<'_, '_> {
 /// Contacts gathered for the lane kernels, at most this many at a time.
 const BATCH: usize = 64;
 
+/// Entries of a batch column: the batch and room for a short last lane group's padding.
+const BATCH_PADDED: usize = BATCH + MAX_LANES - 1;
+
+/// One f64 field of the batched contacts.
+type Column = [f64; BATCH_PADDED];
+
 /// Pairs of a chunk within touching distance (`|d|² < (ri + rj)²`) or touching in the last
 /// step, with what their kinematics need, gathered by the scalar pass for the lane pass (which
 /// takes the square roots and divisions on all lanes at once).
 struct Batch {
     len: usize,
-    d: [[f64; 3]; BATCH],
-    dist2: [f64; BATCH],
-    ri: [f64; BATCH],
-    rj: [f64; BATCH],
-    mi: [f64; BATCH],
-    mj: [f64; BATCH],
-    dv: [[f64; 3]; BATCH],
-    wi: [[f64; 3]; BATCH],
-    wj: [[f64; 3]; BATCH],
+    // The lane pass loads the f64 columns a lane group at a time (component by component
+    // for vectors), so they are stored column by column, padded for a short last group.
+    d: [Column; 3],
+    dist2: Column,
+    ri: Column,
+    rj: Column,
+    mi: Column,
+    mj: Column,
+    dv: [Column; 3],
+    wi: [Column; 3],
+    wj: [Column; 3],
     pair: [(u16, u16); BATCH],
     kl: [u32; BATCH],
     slot: [u32; BATCH],
@@ -2200,18 +2208,44 @@ struct Batch {
 }
 
 impl Batch {
+    /// Repeats the last contact in the `lanes - 1` entries after it, so that a short last
+    /// lane group loads finite values of a real contact (its extra lanes are not kept).
+    #[inline(always)]
+    fn pad(&mut self, lanes: usize) {
+        let Some(last) = self.len.checked_sub(1) else {
+            return;
+        };
+        let end = self.len + lanes - 1;
+        for col in [
+            &mut self.dist2,
+            &mut self.ri,
+            &mut self.rj,
+            &mut self.mi,
+            &mut self.mj,
+        ]
+        .into_iter()
+        .chain(&mut self.d)
+        .chain(&mut self.dv)
+        .chain(&mut self.wi)
+        .chain(&mut self.wj)
+        {
+            let v = col[last];
+            col[self.len..end].fill(v);
+        }
+    }
+
     fn new() -> Box<Self> {
         Box::new(Batch {
             len: 0,
-            d: [[0.0; 3]; BATCH],
-            dist2: [0.0; BATCH],
-            ri: [0.0; BATCH],
-            rj: [0.0; BATCH],
-            mi: [0.0; BATCH],
-            mj: [0.0; BATCH],
-            dv: [[0.0; 3]; BATCH],
-            wi: [[0.0; 3]; BATCH],
-            wj: [[0.0; 3]; BATCH],
+            d: [[0.0; BATCH_PADDED]; 3],
+            dist2: [0.0; BATCH_PADDED],
+            ri: [0.0; BATCH_PADDED],
+            rj: [0.0; BATCH_PADDED],
+            mi: [0.0; BATCH_PADDED],
+            mj: [0.0; BATCH_PADDED],
+            dv: [[0.0; BATCH_PADDED]; 3],
+            wi: [[0.0; BATCH_PADDED]; 3],
+            wj: [[0.0; BATCH_PADDED]; 3],
             pair: [(0, 0); BATCH],
             kl: [0; BATCH],
             slot: [0; BATCH],
@@ -2233,8 +2267,11 @@ fn pair_chunk_lanes<L: LaneLaw>(law: &L, c: &PairContext, job: PairJob) -> usize
     BATCHES.with(|cell| {
         let b = &mut cell.borrow_mut();
         #[cfg(target_arch = "x86_64")]
-        if c.simd >= SimdLimit::Best && std::arch::is_x86_feature_detected!("avx512vl") {
-            // SAFETY: the CPU has AVX-512 VL (and so F and AVX2), checked just above.
+        if c.simd >= SimdLimit::Best
+            && std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: the CPU has AVX-512 F and VL, checked just above.
             return unsafe { pair_chunk_batched_avx512(law, c, job, b) };
         }
         #[cfg(target_arch = "x86_64")]
@@ -2260,7 +2297,10 @@ fn pair_chunk_batched_avx2<L: LaneLaw>(
 }
 
 /// [`pair_chunk_batched_avx2`] with AVX-512 VL's 32 vector registers for the same 256-bit
-/// operations (EVEX forms; fewer spills of the four-lane kernel's many live values).
+/// operations (EVEX forms; fewer spills of the four-lane kernel's many live values). Eight
+/// lanes in 512-bit registers measured slower on the twin (one thread, RTF 0.37-0.49 against
+/// 0.42-0.57, interleaved), perhaps because a group's sliding and rolling-cap branches are
+/// taken more often and a chunk's last group is mostly padding.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl")]
 fn pair_chunk_batched_avx512<L: LaneLaw>(
@@ -2331,15 +2371,19 @@ fn pair_chunk_batched<L: LaneLaw, F: Lane>(
             // batch is flushed when it fills.)
             let keep = (dist2 < rs * rs) as usize | (hist.steps(kl) != 0) as usize;
             let e = b.len;
-            b.d[e] = d.into();
+            let dv = vi - vel[j].get();
+            let wj = omega[j].get();
+            for a in 0..3 {
+                b.d[a][e] = d[a];
+                b.dv[a][e] = dv[a];
+                b.wi[a][e] = wi[a];
+                b.wj[a][e] = wj[a];
+            }
             b.dist2[e] = dist2;
             b.ri[e] = ri;
             b.rj[e] = rj;
             b.mi[e] = mi;
             b.mj[e] = mass[j];
-            b.dv[e] = (vi - vel[j].get()).into();
-            b.wi[e] = wi.into();
-            b.wj[e] = omega[j].get().into();
             b.pair[e] = (mati, material[j]);
             b.kl[e] = kl as u32;
             b.slot[e] = slot as u32;
@@ -2371,13 +2415,22 @@ fn flush_lanes<L: LaneLaw, F: Lane>(
     let half = F::splat(0.5);
     let mut count = 0;
     let mut e = 0;
+    b.pad(F::N);
     while e < b.len {
         // The last group may be short: its missing lanes repeat its last contact, and only
         // the first `live` lanes are kept.
         let live = F::N.min(b.len - e);
-        let q: [usize; MAX_LANES] = std::array::from_fn(|l| e + l.min(live - 1));
-        let each = |x: &[f64; BATCH]| F::from_fn(|l| x[q[l]]);
-        let each3 = |x: &[[f64; 3]; BATCH]| V3::<F>::from_fn(|l| x[q[l]]);
+        // (Plain loops: `std::array::from_fn` is not always inlined.)
+        let mut q = [e; MAX_LANES];
+        for (l, ql) in q.iter_mut().enumerate().take(F::N) {
+            *ql = e + l.min(live - 1);
+        }
+        let each = |x: &Column| F::load(&x[e..]);
+        let each3 = |x: &[Column; 3]| V3 {
+            x: each(&x[0]),
+            y: each(&x[1]),
+            z: each(&x[2]),
+        };
         // The kinematics of `pair_chunk`, operation for operation.
         let (ri, rj) = (each(&b.ri), each(&b.rj));
         let dist2 = each(&b.dist2);
@@ -2403,9 +2456,13 @@ fn flush_lanes<L: LaneLaw, F: Lane>(
             vt: vrel.sub(nrm.scale(vn)),
             omega_rel: wi.sub(wj),
         };
-        let pairs: [_; MAX_LANES] =
-            std::array::from_fn(|l| c.mats.pair(b.pair[q[l]].0, b.pair[q[l]].1));
-        let ks: [usize; MAX_LANES] = std::array::from_fn(|l| b.kl[q[l]] as usize);
+        let pair = |q: usize| c.mats.pair(b.pair[q].0, b.pair[q].1);
+        let mut pairs = [pair(e); MAX_LANES];
+        let mut ks = [b.kl[e] as usize; MAX_LANES];
+        for l in 1..F::N {
+            pairs[l] = pair(q[l]);
+            ks[l] = b.kl[q[l]] as usize;
+        }
         let mut h = law.load::<F>(hist, &ks);
         let out = law.lanes(&k, li, lj, &pairs, &mut h, dt);
         for (lane, &q) in q.iter().enumerate().take(live) {

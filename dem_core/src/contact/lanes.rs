@@ -45,6 +45,8 @@ pub(crate) trait Lane:
     fn splat(x: f64) -> Self;
     /// Lane `l` is `f(l)`, called for l = 0, 1, … in order.
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// The first N values of `x` (which must have as many).
+    fn load(x: &[f64]) -> Self;
     /// Lane `l`.
     fn lane(self, l: usize) -> f64;
     /// Square root.
@@ -92,6 +94,10 @@ impl Lane for f64x2 {
     fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
         let a = f(0);
         f64x2::new([a, f(1)])
+    }
+    #[inline(always)]
+    fn load(x: &[f64]) -> Self {
+        f64x2::new([x[0], x[1]])
     }
     #[inline(always)]
     fn lane(self, l: usize) -> f64 {
@@ -188,6 +194,11 @@ mod avx {
         fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
             let (a, b, c) = (f(0), f(1), f(2));
             F4(unsafe { _mm256_setr_pd(a, b, c, f(3)) })
+        }
+        #[inline(always)]
+        fn load(x: &[f64]) -> Self {
+            let x = &x[..4];
+            F4(unsafe { _mm256_loadu_pd(x.as_ptr()) })
         }
         #[inline(always)]
         fn lane(self, l: usize) -> f64 {
