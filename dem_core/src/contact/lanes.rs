@@ -176,6 +176,17 @@ mod avx {
     binary!(BitAnd, bitand, _mm256_and_pd);
     binary!(BitXor, bitxor, _mm256_xor_pd);
 
+    /// A comparison: ordered (false where either is NaN), as SSE2's; quiet, which only
+    /// changes the exception flags.
+    macro_rules! compare {
+        ($f:ident, $pred:ident) => {
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                F4(unsafe { _mm256_cmp_pd::<$pred>(self.0, o.0) })
+            }
+        };
+    }
+
     impl Not for F4 {
         type Output = F4;
         #[inline(always)]
@@ -226,22 +237,10 @@ mod avx {
                 ))
             }
         }
-        #[inline(always)]
-        fn cmp_gt(self, o: Self) -> Self {
-            F4(unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0) })
-        }
-        #[inline(always)]
-        fn cmp_ge(self, o: Self) -> Self {
-            F4(unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, o.0) })
-        }
-        #[inline(always)]
-        fn cmp_lt(self, o: Self) -> Self {
-            F4(unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0) })
-        }
-        #[inline(always)]
-        fn cmp_le(self, o: Self) -> Self {
-            F4(unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0) })
-        }
+        compare!(cmp_gt, _CMP_GT_OQ);
+        compare!(cmp_ge, _CMP_GE_OQ);
+        compare!(cmp_lt, _CMP_LT_OQ);
+        compare!(cmp_le, _CMP_LE_OQ);
         #[inline(always)]
         fn blend(self, t: Self, f: Self) -> Self {
             // Masks are all bits set or clear per lane, so the sign-bit blend equals

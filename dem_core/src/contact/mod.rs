@@ -21,8 +21,9 @@
 //!
 //! Hot loops do not match on the law's enums per contact: `ContactLaw::dispatch` resolves
 //! the law once into a `Kernel` of concrete part types (the generic kernel, which dispatches
-//! per call, covers uncommon combinations), and the benchmark's Hertz–Mindlin laws also have
-//! a two-contact SIMD form (`lanes`). All forms perform the same floating-point operations,
+//! per call, covers uncommon combinations), and the benchmark's Hertz–Mindlin laws and the
+//! clay's law also have a SIMD form on several contacts at a time (`lanes`: two or four).
+//! All forms perform the same floating-point operations,
 //! so a law gives the same bits whichever form runs it.
 
 pub mod cohesion;
@@ -726,7 +727,7 @@ pub(crate) trait KernelUser {
         kernel: Kernel<N, T, R>,
     ) -> Self::Output;
 
-    /// Runs with a kernel that also has a two-contact form ([`LaneLaw`]); by default as
+    /// Runs with a kernel that also has a form on several contacts ([`LaneLaw`]); by default as
     /// [`KernelUser::run`] on its scalar form.
     fn run_lanes<L: LaneLaw>(self, kernel: L) -> Self::Output
     where
