@@ -13,6 +13,7 @@ use dem_core::bench_case;
 use dem_core::contact::RollingModel;
 use dem_core::input::parse_xyzr;
 use dem_core::mesh::TriMesh;
+use dem_core::simulation::SimdLimit;
 use serde::{Deserialize, Serialize};
 use std::io::Cursor;
 use std::time::Instant;
@@ -57,6 +58,35 @@ impl StepPath {
     }
 }
 
+/// The widest SIMD path the pair loop may take (all give the same bits).
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+enum SimdPath {
+    /// The widest the CPU has (the default of every command).
+    Best,
+    /// At most four lanes with AVX2 (no AVX-512 registers).
+    Avx2,
+    /// Two lanes in SSE2 registers.
+    Sse2,
+}
+
+impl SimdPath {
+    fn limit(self) -> SimdLimit {
+        match self {
+            SimdPath::Best => SimdLimit::Best,
+            SimdPath::Avx2 => SimdLimit::Avx2,
+            SimdPath::Sse2 => SimdLimit::Sse2,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            SimdPath::Best => "best",
+            SimdPath::Avx2 => "avx2",
+            SimdPath::Sse2 => "sse2",
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
 enum Format {
     Text,
@@ -94,6 +124,10 @@ pub struct BenchArgs {
     /// two-pass (same results; for comparing their cost).
     #[arg(long, value_enum, default_value_t = StepPath::Auto)]
     step: StepPath,
+    /// SIMD path of the pair loop for every run: best (the widest the CPU has, the default of
+    /// every command), avx2 or sse2 (same results; for comparing their cost).
+    #[arg(long, value_enum, default_value_t = SimdPath::Best)]
+    simd: SimdPath,
     /// Output format: one line per run (text) or one JSON object per line (json).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -199,6 +233,7 @@ fn worker(a: &BenchArgs) -> Result<Record> {
             }
         };
         sim.set_one_pass(a.step.one_pass());
+        sim.set_simd_limit(a.simd.limit());
         let n = sim.particles.len();
         let physics = case == Case::B && a.physics_steps > a.steps;
         let blade = sim.wall_index("blade");
@@ -360,6 +395,7 @@ fn scaling_worker(a: &BenchArgs) -> Result<Vec<Vec<f64>>> {
             let (p, d) = bench_case::replicate(&bed, 1, ny);
             let mut sim = bench_case::case_a(p, d, rolling)?;
             sim.set_one_pass(a.step.one_pass());
+            sim.set_simd_limit(a.simd.limit());
             // Warm-up: the first neighbour build and the first touch of every page.
             sim.run(20)?;
             let steps = turn * (largest / ny) as u64;
@@ -388,13 +424,15 @@ fn child_scaling(
     threads: usize,
     steps: u64,
     step: StepPath,
+    simd: SimdPath,
 ) -> Result<Vec<Vec<f64>>> {
     let mut cmd = std::process::Command::new(exe);
     cmd.args(["bench", "--scaling-worker", "--case", "a"])
         .args(["--rolling", rolling])
         .args(["--threads", &threads.to_string()])
         .args(["--steps", &steps.to_string()])
-        .args(["--step", step.name()]);
+        .args(["--step", step.name()])
+        .args(["--simd", simd.name()]);
     let costs: Vec<Vec<f64>> = run_worker(cmd, &format!("scaling ({rolling}, {threads} threads)"))?;
     if costs.len() != SCALING_REPS.len() {
         bail!(
@@ -417,6 +455,7 @@ struct Job<'a> {
     rep: [usize; 2],
     perturb: u64,
     step: StepPath,
+    simd: SimdPath,
 }
 
 /// Runs `job` in a fresh process (so its peak RSS is its own).
@@ -430,6 +469,7 @@ fn child(exe: &std::path::Path, job: Job) -> Result<Record> {
         rep,
         perturb,
         step,
+        simd,
     } = job;
     let mut cmd = std::process::Command::new(exe);
     cmd.args(["bench", "--worker"])
@@ -446,7 +486,8 @@ fn child(exe: &std::path::Path, job: Job) -> Result<Record> {
         .args(["--physics-steps", &physics.to_string()])
         .args(["--replicate", &format!("{},{}", rep[0], rep[1])])
         .args(["--perturb", &perturb.to_string()])
-        .args(["--step", step.name()]);
+        .args(["--step", step.name()])
+        .args(["--simd", simd.name()]);
     run_worker(cmd, &format!("{case:?} ({rolling}, {threads} threads)"))
 }
 
@@ -511,6 +552,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
                     rep: [1, 1],
                     perturb: 0,
                     step: a.step,
+                    simd: a.simd,
                 };
                 let r = child(&exe, job)?;
                 if ph > 0 {
@@ -555,7 +597,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         // as often. Copies along x lose the walls between them; their seams relax and rebuild
         // 3.5 times as often, which measures another motion, not the same physics at larger N.
         let reps = SCALING_REPS.map(|ny| [1, ny]);
-        let rounds = child_scaling(&exe, &rolling, max_threads, steps, a.step)?;
+        let rounds = child_scaling(&exe, &rolling, max_threads, steps, a.step, a.simd)?;
         // Every turn has the same particle-steps, so the mean of a bed's turns is its total.
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         let base = mean(&rounds[0]);
@@ -569,6 +611,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 rep,
                 perturb: 0,
                 step: a.step,
+                simd: a.simd,
             };
             let mut r = child(&exe, job)?;
             let cost = mean(ns) / base;

@@ -134,6 +134,26 @@ fn bench_one_pass_and_two_pass_steps_give_the_same_blade_forces() {
 }
 
 #[test]
+fn bench_simd_paths_give_the_same_blade_forces() {
+    // The pair loop on two lanes (SSE2) and on the widest path this CPU has: same bits.
+    let run = |simd: &str| -> serde_json::Value {
+        let args = ["--rolling", "epsd2", "--threads", "1", "--simd", simd];
+        bench_case_b_json(&args, 60).remove(0)
+    };
+    let (best, sse2) = (run("best"), run("sse2"));
+    let window = |r: &serde_json::Value| r["fx_per_0_1s_window_n"][0].as_f64().unwrap();
+    let (a, b) = (window(&best), window(&sse2));
+    assert!(
+        a < 0.0,
+        "blade force {a} N: the blade never pushed into the bed"
+    );
+    assert_eq!(a.to_bits(), b.to_bits(), "best {a} N, sse2 {b} N");
+    let bad = twin().args(["bench", "--simd", "avx9"]).output().unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("avx9"));
+}
+
+#[test]
 fn repose_reports_each_fill_and_their_mean_and_rejects_unknown_settings() {
     let out = succeed(
         twin()
