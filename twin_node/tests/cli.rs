@@ -110,47 +110,42 @@ fn bench_prints_one_json_object_per_run_with_the_documented_keys() {
     }
 }
 
-#[test]
-fn bench_one_pass_and_two_pass_steps_give_the_same_blade_forces() {
-    let run = |step: &str| -> serde_json::Value {
-        let args = ["--rolling", "epsd2", "--threads", "2", "--step", step];
-        bench_case_b_json(&args, 60).remove(0)
+/// Case B's blade force in its first 0.1 s window is the same bits with `flag` at each of
+/// `values` (60 steps, epsd2, on `threads`), and an unknown `bad` value is refused by name.
+fn same_blade_force_with(flag: &str, values: [&str; 2], threads: &str, bad: &str) {
+    let run = |value: &str| -> f64 {
+        let args = ["--rolling", "epsd2", "--threads", threads, flag, value];
+        // 60 steps lie in the first 0.1 s window; the t = 0.2-0.4 s means are empty here.
+        bench_case_b_json(&args, 60).remove(0)["fx_per_0_1s_window_n"][0]
+            .as_f64()
+            .unwrap()
     };
-    let (one, two) = (run("one-pass"), run("two-pass"));
-    // 60 steps lie in the first 0.1 s window; the t = 0.2-0.4 s means are empty here.
-    let window = |r: &serde_json::Value| r["fx_per_0_1s_window_n"][0].as_f64().unwrap();
-    let (a, b) = (window(&one), window(&two));
+    let (a, b) = (run(values[0]), run(values[1]));
     assert!(
         a < 0.0,
         "blade force {a} N: the blade never pushed into the bed"
     );
-    assert_eq!(a.to_bits(), b.to_bits(), "one-pass {a} N, two-pass {b} N");
-    let bad = twin()
-        .args(["bench", "--step", "three-pass"])
-        .output()
-        .unwrap();
-    assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("three-pass"));
+    assert_eq!(
+        a.to_bits(),
+        b.to_bits(),
+        "{flag} {}: {a} N, {}: {b} N",
+        values[0],
+        values[1]
+    );
+    let out = twin().args(["bench", flag, bad]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains(bad));
+}
+
+#[test]
+fn bench_one_pass_and_two_pass_steps_give_the_same_blade_forces() {
+    same_blade_force_with("--step", ["one-pass", "two-pass"], "2", "three-pass");
 }
 
 #[test]
 fn bench_simd_paths_give_the_same_blade_forces() {
-    // The pair loop on two lanes (SSE2) and on the widest path this CPU has: same bits.
-    let run = |simd: &str| -> serde_json::Value {
-        let args = ["--rolling", "epsd2", "--threads", "1", "--simd", simd];
-        bench_case_b_json(&args, 60).remove(0)
-    };
-    let (best, sse2) = (run("best"), run("sse2"));
-    let window = |r: &serde_json::Value| r["fx_per_0_1s_window_n"][0].as_f64().unwrap();
-    let (a, b) = (window(&best), window(&sse2));
-    assert!(
-        a < 0.0,
-        "blade force {a} N: the blade never pushed into the bed"
-    );
-    assert_eq!(a.to_bits(), b.to_bits(), "best {a} N, sse2 {b} N");
-    let bad = twin().args(["bench", "--simd", "avx9"]).output().unwrap();
-    assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("avx9"));
+    // The pair loop on two lanes (SSE2) and on the widest path this CPU has.
+    same_blade_force_with("--simd", ["best", "sse2"], "1", "avx9");
 }
 
 #[test]

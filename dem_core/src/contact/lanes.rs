@@ -84,6 +84,18 @@ pub(crate) trait Lane:
     }
 }
 
+/// Lane methods that are `wide`'s own (its SSE2 forms are the reference bits).
+macro_rules! wide_ops {
+    ($($f:ident($($a:ident),*) = $op:path;)*) => {
+        $(
+            #[inline(always)]
+            fn $f(self $(, $a: Self)*) -> Self {
+                $op(self $(, $a)*)
+            }
+        )*
+    };
+}
+
 impl Lane for f64x2 {
     const N: usize = 2;
     #[inline(always)]
@@ -103,37 +115,15 @@ impl Lane for f64x2 {
     fn lane(self, l: usize) -> f64 {
         self.to_array()[l]
     }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        f64x2::sqrt(self)
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        f64x2::abs(self)
-    }
-    #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        f64x2::max(self, o)
-    }
-    #[inline(always)]
-    fn cmp_gt(self, o: Self) -> Self {
-        CmpGt::cmp_gt(self, o)
-    }
-    #[inline(always)]
-    fn cmp_ge(self, o: Self) -> Self {
-        CmpGe::cmp_ge(self, o)
-    }
-    #[inline(always)]
-    fn cmp_lt(self, o: Self) -> Self {
-        CmpLt::cmp_lt(self, o)
-    }
-    #[inline(always)]
-    fn cmp_le(self, o: Self) -> Self {
-        CmpLe::cmp_le(self, o)
-    }
-    #[inline(always)]
-    fn blend(self, t: Self, f: Self) -> Self {
-        f64x2::blend(self, t, f)
+    wide_ops! {
+        sqrt() = f64x2::sqrt;
+        abs() = f64x2::abs;
+        max(o) = f64x2::max;
+        cmp_gt(o) = CmpGt::cmp_gt;
+        cmp_ge(o) = CmpGe::cmp_ge;
+        cmp_lt(o) = CmpLt::cmp_lt;
+        cmp_le(o) = CmpLe::cmp_le;
+        blend(t, f) = f64x2::blend;
     }
     #[inline(always)]
     fn move_mask(self) -> u32 {
