@@ -2279,6 +2279,9 @@ fn pair_chunk_lanes<L: LaneLaw>(law: &L, c: &PairContext, job: PairJob) -> usize
             // SAFETY: the CPU has AVX2, checked just above.
             return unsafe { pair_chunk_batched_avx2(law, c, job, b) };
         }
+        // Elsewhere there is one path, two lanes, whatever the limit.
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = c.simd;
         pair_chunk_batched::<L, wide::f64x2>(law, c, job, b)
     })
 }
