@@ -48,14 +48,6 @@ impl StepPath {
             StepPath::TwoPass => Some(false),
         }
     }
-
-    fn name(self) -> &'static str {
-        match self {
-            StepPath::Auto => "auto",
-            StepPath::OnePass => "one-pass",
-            StepPath::TwoPass => "two-pass",
-        }
-    }
 }
 
 /// The widest SIMD path the pair loop may take (all give the same bits).
@@ -77,14 +69,13 @@ impl SimdPath {
             SimdPath::Sse2 => SimdLimit::Sse2,
         }
     }
+}
 
-    fn name(self) -> &'static str {
-        match self {
-            SimdPath::Best => "best",
-            SimdPath::Avx2 => "avx2",
-            SimdPath::Sse2 => "sse2",
-        }
-    }
+/// A value's name on the command line (for the worker processes' arguments).
+fn arg_name(v: impl ValueEnum) -> String {
+    v.to_possible_value()
+        .map(|p| p.get_name().to_owned())
+        .unwrap_or_default()
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
@@ -431,8 +422,8 @@ fn child_scaling(
         .args(["--rolling", rolling])
         .args(["--threads", &threads.to_string()])
         .args(["--steps", &steps.to_string()])
-        .args(["--step", step.name()])
-        .args(["--simd", simd.name()]);
+        .args(["--step", &arg_name(step)])
+        .args(["--simd", &arg_name(simd)]);
     let costs: Vec<Vec<f64>> = run_worker(cmd, &format!("scaling ({rolling}, {threads} threads)"))?;
     if costs.len() != SCALING_REPS.len() {
         bail!(
@@ -486,8 +477,8 @@ fn child(exe: &std::path::Path, job: Job) -> Result<Record> {
         .args(["--physics-steps", &physics.to_string()])
         .args(["--replicate", &format!("{},{}", rep[0], rep[1])])
         .args(["--perturb", &perturb.to_string()])
-        .args(["--step", step.name()])
-        .args(["--simd", simd.name()]);
+        .args(["--step", &arg_name(step)])
+        .args(["--simd", &arg_name(simd)]);
     run_worker(cmd, &format!("{case:?} ({rolling}, {threads} threads)"))
 }
 

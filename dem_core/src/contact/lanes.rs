@@ -694,6 +694,8 @@ impl LaneLaw for Kernel<HystereticLinear, MindlinIncremental, ElasticPlasticRoll
         h: &mut HistClay<F>,
         dt: F,
     ) -> Out<F> {
+        // The constants the Hertz–Mindlin lanes share, built once; the clay's own beside them.
+        let par = Par::new(p);
         let each = |f: fn(&PairParams) -> f64| F::from_fn(|l| f(p[l]));
         let HystereticLinear(hy, coh) = self.normal;
         // Hysteretic spring (`HystereticNormal::response`).
@@ -723,12 +725,12 @@ impl LaneLaw for Kernel<HystereticLinear, MindlinIncremental, ElasticPlasticRoll
         // The shear stiffness (`NormalResponse::shear_stiffness`).
         let st = match hy.stiffness_factor {
             Some(s) => F::splat(s) * k1,
-            None => F::splat(8.0) * each(|p| p.shear_eff) * (k.r_eff * delta.max(F::zero())).sqrt(),
+            None => F::splat(8.0) * par.shear_eff * (k.r_eff * delta.max(F::zero())).sqrt(),
         };
         // Mindlin, incremental form (`MindlinIncremental::force`).
         let c = F::splat(-2.0 * (5.0f64 / 6.0).sqrt());
-        let gamma = c * each(|p| p.beta) * (st * k.m_eff).sqrt();
-        let limit = each(|p| p.friction) * load;
+        let gamma = c * par.beta * (st * k.m_eff).sqrt();
+        let limit = par.friction * load;
         let fe = h.tangential.tangential_part(k.normal);
         let ts = h.tangential_stiffness;
         let soften = ts.cmp_gt(st) & ts.cmp_gt(F::zero());
@@ -751,7 +753,7 @@ impl LaneLaw for Kernel<HystereticLinear, MindlinIncremental, ElasticPlasticRoll
         };
         let rt = self
             .rolling
-            .torque_lanes(k, &Par::new(p), load, st, &mut h.rolling, dt);
+            .torque_lanes(k, &par, load, st, &mut h.rolling, dt);
         // The pair loop's sums (`pair_chunk`).
         let arm = k.normal.cross(ft);
         Out {
@@ -823,8 +825,8 @@ mod tests {
         );
     }
 
-    /// The same contact in every lane: each lane on its own (not only the first) must give
-    /// the scalar bits, so lane l is checked against contact l of a batch.
+    /// Random Hertz–Mindlin contacts, N per call of the lane kernel: lane l must give the
+    /// scalar kernel's bits for contact l.
     fn check<F: Lane, R: LaneRolling>(k: Kernel<HertzNormal, MindlinTotal, R>, seed: u64) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut m = Material::new("m", 2600.0, 5.2e7, 0.3);
